@@ -1,0 +1,62 @@
+"""Microsoft 7-Scenes layout: ``frame-NNNNNN.color.(jpg|png)``, ``.depth.png``, ``.pose.txt``.
+
+Depth is uint16 millimetres (0 and 65535 mean no depth); poses are camera-to-world with OpenCV
+axes; ``camera-intrinsics.txt`` (a 3x3 matrix) overrides the nominal fx = fy = 585, c = (320, 240).
+The sequences were recorded at 30 Hz, so a frame's timestamp is its number / 30 s.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+from arlight.capture.frame import Capture, CaptureError, FrameSource
+from arlight.core.cameras import PinholeCamera
+
+FRAME_RATE = 30.0
+_NAME = re.compile(r"frame-(\d+)\.color\.(jpg|png)$")
+
+
+def looks_like_7scenes(root: Path) -> bool:
+    return root.is_dir() and any(root.glob("frame-*.pose.txt"))
+
+
+def read_intrinsics(root: Path, width: int = 640, height: int = 480) -> PinholeCamera:
+    path = root / "camera-intrinsics.txt"
+    if not path.is_file():
+        return PinholeCamera(width, height, 585.0, 585.0, 320.0, 240.0)
+    try:
+        k = np.loadtxt(path, dtype=np.float64)
+    except ValueError as error:
+        raise CaptureError(f"{path}: not a 3x3 matrix of numbers ({error})") from error
+    if k.shape != (3, 3) or not np.all(np.isfinite(k)):
+        raise CaptureError(f"{path}: expected a finite 3x3 intrinsic matrix, got shape {k.shape}")
+    return PinholeCamera(width, height, k[0, 0], k[1, 1], k[0, 2], k[1, 2])
+
+
+def read_7scenes(root: str | Path, width: int = 640, height: int = 480) -> Capture:
+    """Index a 7-Scenes sequence folder (640x480 Kinect frames by default)."""
+    root = Path(root)
+    if not root.is_dir():
+        raise CaptureError(f"{root}: no such folder")
+    camera = read_intrinsics(root, width, height)
+    sources, notes = [], []
+    for path in sorted(root.iterdir()):
+        match = _NAME.match(path.name)
+        if not match:
+            continue
+        number = int(match.group(1))
+        stem = f"frame-{match.group(1)}"
+        depth = root / f"{stem}.depth.png"
+        pose = root / f"{stem}.pose.txt"
+        if not pose.is_file():
+            notes.append(f"{path.name}: no {pose.name}, frame left out")
+            continue
+        sources.append(FrameSource(number, number / FRAME_RATE, path, camera, pose,
+                                   depth_path=depth if depth.is_file() else None,
+                                   depth_scale=1e-3, invalid_depth=(0, 65535)))
+    if not sources:
+        raise CaptureError(f"{root}: no frame-NNNNNN.color.jpg|png with a pose file")
+    return Capture("7scenes", root, sources, notes)

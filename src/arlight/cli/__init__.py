@@ -1,0 +1,1 @@
+"""The ``arlight`` command line, one module per verb."""

@@ -1,0 +1,24 @@
+"""The ``arlight`` command: registers one sub-command per module of this package."""
+
+from __future__ import annotations
+
+import logging
+
+import typer
+from rich.logging import RichHandler
+
+from arlight.cli import capture_info, demo, info
+
+app = typer.Typer(no_args_is_help=True, add_completion=False,
+                  help="arlight: physically based coherent augmented reality.")
+
+
+@app.callback()
+def _setup(verbose: bool = typer.Option(False, "--verbose", "-v", help="Print debug messages.")) -> None:
+    logging.basicConfig(level=logging.DEBUG if verbose else logging.WARNING, format="%(message)s",
+                        handlers=[RichHandler(show_time=False, show_path=False)])
+
+
+app.command("info")(info.info)
+app.command("capture-info")(capture_info.capture_info)
+app.command("demo")(demo.demo)

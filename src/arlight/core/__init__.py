@@ -1,0 +1,1 @@
+"""Shared foundations: backend, cameras, colour, SH, sampling, BRDFs, cube maps, meshes, I/O."""

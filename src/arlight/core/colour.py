@@ -1,0 +1,54 @@
+"""Colour transfer functions, HSV and luminance on ``(..., 3)`` float arrays.
+
+Transfer functions come from colour-science; values are linear RGB (Rec. 709 / sRGB primaries)
+unless a name says ``srgb`` or ``gamma``.
+"""
+
+from __future__ import annotations
+
+import os
+
+# colour-science warns at import that Matplotlib is absent; arlight does not plot through it.
+os.environ.setdefault("COLOUR_SCIENCE__FILTER_USAGE_WARNINGS", "True")
+
+import colour  # noqa: E402
+import numpy as np  # noqa: E402
+
+#: Rec. 709 luminance weights: the Y row of the sRGB-to-XYZ matrix, shape (3,).
+LUMINANCE_WEIGHTS = np.asarray(colour.models.RGB_COLOURSPACE_sRGB.matrix_RGB_to_XYZ[1], dtype=np.float64)
+
+
+def srgb_to_linear(values: np.ndarray) -> np.ndarray:
+    """IEC 61966-2-1 sRGB decoding: encoded values in [0, 1] -> linear, same shape, float32."""
+    return np.asarray(colour.cctf_decoding(np.asarray(values, np.float64), function="sRGB"), np.float32)
+
+
+def linear_to_srgb(values: np.ndarray) -> np.ndarray:
+    """IEC 61966-2-1 sRGB encoding: linear values -> encoded, same shape, float32 (not clipped)."""
+    return np.asarray(colour.cctf_encoding(np.asarray(values, np.float64), function="sRGB"), np.float32)
+
+
+def gamma_to_linear(values: np.ndarray, gamma: float = 2.2) -> np.ndarray:
+    """Pure power-law decoding ``v ** gamma`` (negative inputs clamp to 0), float32."""
+    clamped = np.maximum(np.asarray(values, np.float64), 0.0)
+    return np.asarray(colour.gamma_function(clamped, gamma), np.float32)
+
+
+def linear_to_gamma(values: np.ndarray, gamma: float = 2.2) -> np.ndarray:
+    """Pure power-law encoding ``v ** (1 / gamma)`` (negative inputs clamp to 0), float32."""
+    return gamma_to_linear(values, 1.0 / gamma)
+
+
+def rgb_to_hsv(rgb: np.ndarray) -> np.ndarray:
+    """RGB in [0, 1] -> HSV with hue, saturation and value all in [0, 1]; ``(..., 3)`` float32."""
+    return np.asarray(colour.RGB_to_HSV(np.asarray(rgb, np.float64)), np.float32)
+
+
+def hsv_to_rgb(hsv: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`rgb_to_hsv`; ``(..., 3)`` float32."""
+    return np.asarray(colour.HSV_to_RGB(np.asarray(hsv, np.float64)), np.float32)
+
+
+def luminance(rgb: np.ndarray) -> np.ndarray:
+    """Relative luminance Y of linear Rec. 709 RGB: ``(..., 3)`` -> ``(...)`` float32."""
+    return np.asarray(np.asarray(rgb, np.float64) @ LUMINANCE_WEIGHTS, np.float32)
