@@ -1,0 +1,42 @@
+import numpy as np
+import pytest
+
+from arlight.core import backend, libllvm
+
+
+def test_variant_is_a_jit_variant_not_scalar():
+    assert backend.variant() in ("llvm_ad_rgb", "cuda_ad_rgb")
+    mi = backend.mitsuba()
+    import drjit as dr
+
+    values = np.linspace(0, 1, 1001, dtype=np.float32)
+    np.testing.assert_allclose(dr.sum(dr.sqrt(mi.Float(values)))[0], np.sqrt(values).sum(), rtol=1e-5)
+
+
+def test_info_names_the_backend():
+    details = backend.info()
+    assert details.variant == backend.variant() and details.threads >= 1
+    if details.variant.startswith("llvm"):
+        assert details.libllvm_version is None or details.libllvm_version >= libllvm.MIN_VERSION
+
+
+def test_bad_backend_request_is_an_error(monkeypatch):
+    monkeypatch.setenv("ARLIGHT_BACKEND", "metal")
+    with pytest.raises(backend.BackendError, match="metal"):
+        backend.requested()
+
+
+def test_libllvm_versions_are_read_from_paths():
+    assert libllvm.version_of("/usr/lib/x86_64-linux-gnu/libLLVM-19.so") == 19
+    assert libllvm.version_of("/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1") == 19
+    assert libllvm.version_of("/usr/lib/llvm-17/lib/libLLVM.so") == 17
+    assert libllvm.version_of("/opt/homebrew/opt/llvm/lib/libLLVM.dylib") is None
+
+
+def test_old_libllvm_is_never_chosen(monkeypatch, tmp_path):
+    monkeypatch.delenv("DRJIT_LIBLLVM_PATH", raising=False)
+    old = [tmp_path / "libLLVM-15.so", tmp_path / "libLLVM-14.so"]
+    monkeypatch.setattr(libllvm, "candidates", lambda: old)
+    assert libllvm.find_libllvm() is None
+    monkeypatch.setattr(libllvm, "candidates", lambda: [tmp_path / "libLLVM-19.so", *old])
+    assert libllvm.find_libllvm() == tmp_path / "libLLVM-19.so"

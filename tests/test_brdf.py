@@ -1,0 +1,76 @@
+import numpy as np
+import pytest
+
+from arlight.core import brdf
+from arlight.core.backend import mitsuba
+
+
+def hemisphere_quadrature(n_theta=400, n_phi=400):
+    """Midpoint rule in (cos theta, phi) over the upper hemisphere: directions and solid angles."""
+    cos_theta = (np.arange(n_theta) + 0.5) / n_theta
+    phi = (np.arange(n_phi) + 0.5) / n_phi * 2 * np.pi
+    c, p = np.meshgrid(cos_theta, phi, indexing="ij")
+    s = np.sqrt(1 - c**2)
+    directions = np.stack([s * np.cos(p), s * np.sin(p), c], -1).reshape(-1, 3)
+    return directions, np.full(len(directions), 2 * np.pi / (n_theta * n_phi))
+
+
+def outgoing(theta):
+    return np.array([[np.sin(theta), 0.0, np.cos(theta)]])
+
+
+MATERIALS = [
+    brdf.Lambert((0.8, 0.5, 0.2)),
+    brdf.BlinnPhong(specular=(0.3, 0.3, 0.3), exponent=20.0, diffuse=(0.4, 0.2, 0.1)),
+    brdf.BlinnPhong(specular=0.9, exponent=60.0),
+    brdf.Metal(exponent=40.0),
+]
+
+
+@pytest.mark.parametrize("material", MATERIALS, ids=lambda m: type(m).__name__)
+@pytest.mark.parametrize("theta_o", [0.2, 1.0])
+def test_importance_sampled_albedo_equals_quadrature(rng, material, theta_o):
+    wo1 = outgoing(theta_o)
+    directions, solid_angles = hemisphere_quadrature()
+    wo = np.repeat(wo1, len(directions), 0)
+    reference = (material.eval(directions, wo) * (directions[:, 2] * solid_angles)[:, None]).sum(0)
+
+    n = 400_000
+    wo = np.repeat(wo1, n, 0)
+    wi, pdf = material.sample(rng.uniform(size=(n, 2)), wo)
+    np.testing.assert_allclose(pdf, material.pdf(wi, wo), rtol=1e-10)
+    ok = pdf > 0
+    weights = np.zeros((n, 3))
+    weights[ok] = material.eval(wi[ok], wo[ok]) * wi[ok, 2:3] / pdf[ok, None]
+    estimate, error = weights.mean(0), weights.std(0) / np.sqrt(n)
+    np.testing.assert_allclose(estimate, reference, atol=4 * error.max() + 2e-3 * reference.max())
+
+
+@pytest.mark.parametrize("material", MATERIALS, ids=lambda m: type(m).__name__)
+def test_pdf_mass_above_the_horizon_equals_the_sampled_fraction(rng, material):
+    wo1 = outgoing(0.9)
+    directions, solid_angles = hemisphere_quadrature()
+    mass = (material.pdf(directions, np.repeat(wo1, len(directions), 0)) * solid_angles).sum()
+    n = 200_000
+    wi, _ = material.sample(rng.uniform(size=(n, 2)), np.repeat(wo1, n, 0))
+    assert mass <= 1 + 1e-3
+    np.testing.assert_allclose(mass, np.mean(wi[:, 2] > 0), atol=5e-3)
+
+
+def test_lambert_albedo_is_analytic():
+    wo = np.repeat(outgoing(0.5), 1000, 0)
+    material = brdf.Lambert((0.8, 0.5, 0.2))
+    wi, pdf = material.sample(np.random.default_rng(0).uniform(size=(1000, 2)), wo)
+    np.testing.assert_allclose(material.eval(wi, wo) * wi[:, 2:] / pdf[:, None], [[0.8, 0.5, 0.2]] * 1000, rtol=1e-12)
+
+
+def test_rescaled_schlick_is_exact_at_the_ends_and_close_to_mitsubas_conductor_fresnel():
+    mi = mitsuba()
+    eta, k = np.array([0.17, 0.42, 1.37]), np.array([3.2, 2.4, 1.8])  # gold
+    cos_theta = np.linspace(0.02, 1.0, 50)
+    ours = brdf.rescaled_schlick_fresnel(cos_theta, eta, k)
+    exact = np.stack([np.asarray(mi.fresnel_conductor(mi.Float(cos_theta), mi.Complex2f(float(e), float(kk))))
+                      for e, kk in zip(eta, k)], axis=1)
+    np.testing.assert_allclose(ours[-1], exact[-1], rtol=1e-5)  # normal incidence
+    np.testing.assert_allclose(brdf.rescaled_schlick_fresnel(np.array([0.0]), eta, k), 1.0)
+    assert np.abs(ours - exact).max() < 0.03  # measured 0.02 for gold
