@@ -98,6 +98,7 @@ def write_arlight(root: str | Path, frames: Iterable[Frame], depth_scale: float 
             write_raw(root / entry["depth"], np.clip(units, 0, 65535).astype(np.uint16))
         if frame.sparse_depth is not None:
             entry["sparse_depth"] = f"depth/{stem}.npy"
+            (root / "depth").mkdir(exist_ok=True)
             np.save(root / entry["sparse_depth"], np.asarray(frame.sparse_depth, np.float32))
         index["frames"].append(entry)
         _write_index(root, index)

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from arlight.core.cameras import PinholeCamera
-from arlight.core.image_io import ImageError, read_image, read_raw
+from arlight.core.image_io import ImageError, image_size, read_image, read_raw
 from arlight.core.pose import is_rigid
 
 log = logging.getLogger(__name__)
@@ -215,6 +215,18 @@ class Capture(Sequence[Frame]):
         reasons = "; ".join(reason for _, reason in self.skipped[:3])
         more = f" (and {len(self.skipped) - 3} more)" if len(self.skipped) > 3 else ""
         return f"skipped {len(self.skipped)} of {len(self)} frames: {reasons}{more}"
+
+
+def camera_at_image_size(nominal: PinholeCamera, first_image: Path, notes: list[str]) -> PinholeCamera:
+    """The nominal camera, rescaled (with a note) if the capture's images have another resolution."""
+    try:
+        width, height = image_size(first_image)
+    except ImageError:
+        return nominal  # the frame itself will be reported as corrupt when loaded
+    if (width, height) == (nominal.width, nominal.height):
+        return nominal
+    notes.append(f"images are {width}x{height}, intrinsics given for {nominal.width}x{nominal.height}: rescaled")
+    return nominal.scaled(width, height)
 
 
 def path_length(poses: np.ndarray) -> float:

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from arlight.capture.frame import Capture, CaptureError, FrameSource
+from arlight.capture.frame import Capture, CaptureError, FrameSource, camera_at_image_size
 from arlight.core.cameras import PinholeCamera
 
 FRAME_RATE = 30.0
@@ -41,12 +41,13 @@ def read_7scenes(root: str | Path, width: int = 640, height: int = 480) -> Captu
     root = Path(root)
     if not root.is_dir():
         raise CaptureError(f"{root}: no such folder")
-    camera = read_intrinsics(root, width, height)
     sources, notes = [], []
-    for path in sorted(root.iterdir()):
+    colour_paths = sorted(p for p in root.iterdir() if _NAME.match(p.name))
+    if not colour_paths:
+        raise CaptureError(f"{root}: no frame-NNNNNN.color.jpg|png files")
+    camera = camera_at_image_size(read_intrinsics(root, width, height), colour_paths[0], notes)
+    for path in colour_paths:
         match = _NAME.match(path.name)
-        if not match:
-            continue
         number = int(match.group(1))
         stem = f"frame-{match.group(1)}"
         depth = root / f"{stem}.depth.png"
@@ -58,5 +59,5 @@ def read_7scenes(root: str | Path, width: int = 640, height: int = 480) -> Captu
                                    depth_path=depth if depth.is_file() else None,
                                    depth_scale=1e-3, invalid_depth=(0, 65535)))
     if not sources:
-        raise CaptureError(f"{root}: no frame-NNNNNN.color.jpg|png with a pose file")
+        raise CaptureError(f"{root}: no frame-NNNNNN.color.jpg|png has a pose file")
     return Capture("7scenes", root, sources, notes)

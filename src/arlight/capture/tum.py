@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from arlight.capture.frame import Capture, CaptureError, FrameSource
+from arlight.capture.frame import Capture, CaptureError, FrameSource, camera_at_image_size
 from arlight.core.cameras import PinholeCamera
 from arlight.core.pose import quaternion_to_matrix, world_from_camera
 
@@ -88,11 +88,13 @@ def read_tum(root: str | Path, max_difference: float = 0.02, camera: PinholeCame
         bad = next((t for t, fields in rows if len(fields) < width), None)
         if bad is not None:
             raise CaptureError(f"{path}: the line at timestamp {bad} has fewer than {width + 1} fields")
-    camera = camera or camera_for(root)
+    notes: list[str] = []
+    if camera is None and colour:
+        camera = camera_at_image_size(camera_for(root), root / colour[0][1][0], notes)
     times = np.array([t for t, _ in colour])
     with_depth = dict(associate(times, np.array([t for t, _ in depth]), max_difference))
     with_pose = dict(associate(times, np.array([t for t, _ in truth]), max_difference))
-    sources, notes = [], []
+    sources = []
     for i, (t, fields) in enumerate(colour):
         if i not in with_pose:
             notes.append(f"rgb {fields[0]} at {t:.6f}: no ground-truth pose within {max_difference} s, left out")

@@ -41,7 +41,7 @@ def read_image(path: str | Path) -> np.ndarray:
             if data is None:
                 raise ImageError(f"{path}: not a readable Radiance HDR file")
             return np.ascontiguousarray(data[..., ::-1], np.float32)
-        data = iio.imread(path)
+        data = iio.imread(path, plugin="pillow")
     except ImageError:
         raise
     except Exception as error:  # decoders raise OSError, ValueError, SyntaxError, ...
@@ -55,9 +55,20 @@ def read_raw(path: str | Path) -> np.ndarray:
     if not path.is_file():
         raise ImageError(f"{path}: no such image file")
     try:
-        return iio.imread(path)
+        return iio.imread(path, plugin="pillow")
     except Exception as error:
         raise ImageError(f"{path}: cannot decode image ({type(error).__name__}: {error})") from error
+
+
+def image_size(path: str | Path) -> tuple[int, int]:
+    """(width, height) of a PNG/JPEG from its header, without decoding the pixels."""
+    from PIL import Image
+
+    try:
+        with Image.open(path) as image:
+            return image.size
+    except (OSError, ValueError) as error:
+        raise ImageError(f"{path}: cannot read image header ({error})") from error
 
 
 def _to_float(path: Path, data: np.ndarray) -> np.ndarray:
@@ -111,7 +122,7 @@ def write_image(path: str | Path, image: np.ndarray) -> Path:
             raise ImageError(f"{path}: OpenCV could not write the HDR file")
     elif suffix in LDR_SUFFIXES:
         quantised = np.round(np.clip(image, 0.0, 1.0) * 255.0).astype(np.uint8)
-        iio.imwrite(path, quantised[..., 0] if quantised.shape[2] == 1 else quantised)
+        iio.imwrite(path, quantised[..., 0] if quantised.shape[2] == 1 else quantised, plugin="pillow")
     else:
         raise ImageError(f"{path}: unknown image type {suffix!r} (use .png, .jpg, .exr or .hdr)")
     return path
@@ -121,5 +132,5 @@ def write_raw(path: str | Path, data: np.ndarray) -> Path:
     """Write integer data unchanged (e.g. a uint16 depth PNG)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    iio.imwrite(path, np.asarray(data))
+    iio.imwrite(path, np.asarray(data), plugin="pillow")
     return path

@@ -1,0 +1,44 @@
+import pytest
+from typer.testing import CliRunner
+
+from arlight.capture.arlight_format import write_arlight
+from arlight.cli.main import app
+from arlight.core import backend
+
+from capture_fixtures import synthetic_frames
+from conftest import require_shared
+
+runner = CliRunner(env={"COLUMNS": "200"})
+
+
+def test_info_names_the_backend():
+    result = runner.invoke(app, ["info"])
+    assert result.exit_code == 0, result.output
+    assert backend.variant() in result.output
+
+
+def test_capture_info_on_the_real_7scenes_frames():
+    result = runner.invoke(app, ["capture-info", str(require_shared("7scenes-redkitchen-every10"))])
+    assert result.exit_code == 0, result.output
+    assert "100 listed, 100 readable" in result.output and "640x480" in result.output
+
+
+def test_capture_info_reports_skipped_frames_and_fails_without_usable_ones(tmp_path):
+    root = tmp_path / "cap"
+    write_arlight(root, synthetic_frames(3))
+    (root / "colour" / "000001.png").write_bytes(b"")
+    result = runner.invoke(app, ["capture-info", str(root)])
+    assert result.exit_code == 0 and "skipped 1 of 3 frames" in result.output
+    for png in (root / "colour").glob("*.png"):
+        png.write_bytes(b"")
+    result = runner.invoke(app, ["capture-info", str(root)])
+    assert result.exit_code == 1 and "none of the 3 frames" in result.output
+
+
+@pytest.mark.slow
+def test_demo_writes_its_pictures(tmp_path):
+    result = runner.invoke(app, ["demo", "--out", str(tmp_path), "--resolution", "32", "--spp", "4"])
+    assert result.exit_code == 0, result.output
+    for name in ("camera", "with_object", "without_object", "augmented", "mask"):
+        assert (tmp_path / f"{name}.png").is_file()
+    assert "compose" in (tmp_path / "report.md").read_text()
