@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from arlight.capture.frame import Capture, CaptureError, Frame, FrameSource
+from arlight.capture.json_index import fields, load_json
 from arlight.core.cameras import PinholeCamera
 from arlight.core.image_io import write_image, write_raw
 
@@ -23,7 +24,7 @@ def camera_to_json(camera: PinholeCamera) -> dict:
 
 
 def camera_from_json(data: dict, where: Path) -> PinholeCamera:
-    try:
+    with fields(str(where), "camera"):
         if data.get("model", "pinhole") != "pinhole":
             raise CaptureError(f"{where}: camera.model {data['model']!r} is not supported (use 'pinhole')")
         distortion = tuple(float(v) for v in data.get("distortion", [0.0] * 5))
@@ -31,22 +32,13 @@ def camera_from_json(data: dict, where: Path) -> PinholeCamera:
             raise CaptureError(f"{where}: camera.distortion needs 5 values (k1, k2, p1, p2, k3)")
         return PinholeCamera(int(data["width"]), int(data["height"]), float(data["fx"]), float(data["fy"]),
                              float(data["cx"]), float(data["cy"]), distortion)  # type: ignore[arg-type]
-    except KeyError as error:
-        raise CaptureError(f"{where}: camera lacks key {error.args[0]!r}") from error
-    except (TypeError, ValueError) as error:
-        raise CaptureError(f"{where}: camera has a malformed value ({error})") from error
 
 
 def read_arlight(root: str | Path) -> Capture:
     """Index an arlight capture folder (nothing is decoded until a frame is asked for)."""
     root = Path(root)
     index_path = root / INDEX
-    try:
-        index = json.loads(index_path.read_text())
-    except FileNotFoundError as error:
-        raise CaptureError(f"{index_path}: no such file (not an arlight capture)") from error
-    except json.JSONDecodeError as error:
-        raise CaptureError(f"{index_path}: not valid JSON ({error})") from error
+    index = load_json(index_path)
     if index.get("format") != FORMAT_NAME:
         raise CaptureError(f"{index_path}: 'format' is {index.get('format')!r}, expected {FORMAT_NAME!r}")
     if index.get("version") != VERSION:
@@ -55,7 +47,7 @@ def read_arlight(root: str | Path) -> Capture:
     depth_scale = float(index.get("depth_scale", 1e-3))
     sources = []
     for position, entry in enumerate(index.get("frames", [])):
-        try:
+        with fields(str(index_path), f"frames[{position}]"):
             pose = np.asarray(entry["world_from_camera"], np.float64).reshape(4, 4)
             sources.append(FrameSource(
                 index=int(entry.get("index", position)),
@@ -67,8 +59,6 @@ def read_arlight(root: str | Path) -> Capture:
                 depth_scale=depth_scale,
                 sparse_depth_path=root / entry["sparse_depth"] if entry.get("sparse_depth") else None,
             ))
-        except (KeyError, TypeError, ValueError) as error:
-            raise CaptureError(f"{index_path}: frames[{position}] is malformed ({type(error).__name__}: {error})") from error
     return Capture("arlight", root, sources)
 
 

@@ -8,12 +8,12 @@ Top-level (or per-frame) intrinsics ``fl_x fl_y cx cy w h`` and OpenCV distortio
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from arlight.capture.frame import Capture, CaptureError, FrameSource
+from arlight.capture.json_index import fields, load_json
 from arlight.core.cameras import PinholeCamera
 from arlight.core.pose import opencv_from_opengl
 
@@ -25,28 +25,19 @@ def _camera(data: dict, fallback: dict, where: str) -> PinholeCamera:
     model = merged.get("camera_model", "OPENCV")
     if model not in SUPPORTED_MODELS:
         raise CaptureError(f"{where}: camera_model {model!r} is not supported (use one of {sorted(SUPPORTED_MODELS)})")
-    try:
+    with fields(where, "intrinsics"):
         fx = float(merged["fl_x"])
         fy = float(merged.get("fl_y", fx))
         distortion = tuple(float(merged.get(k, 0.0)) for k in ("k1", "k2", "p1", "p2", "k3"))
         return PinholeCamera(int(merged["w"]), int(merged["h"]), fx, fy, float(merged["cx"]), float(merged["cy"]),
                              distortion)  # type: ignore[arg-type]
-    except KeyError as error:
-        raise CaptureError(f"{where}: intrinsics lack {error.args[0]!r}") from error
-    except (TypeError, ValueError) as error:
-        raise CaptureError(f"{where}: malformed intrinsics ({error})") from error
 
 
 def read_nerfstudio(path: str | Path) -> Capture:
     """Index a nerfstudio dataset given its folder or its ``transforms.json``."""
     path = Path(path)
     index_path = path / "transforms.json" if path.is_dir() else path
-    try:
-        data = json.loads(index_path.read_text())
-    except FileNotFoundError as error:
-        raise CaptureError(f"{index_path}: no such file") from error
-    except json.JSONDecodeError as error:
-        raise CaptureError(f"{index_path}: not valid JSON ({error})") from error
+    data = load_json(index_path)
     root = index_path.parent
     scale = float(data.get("depth_unit_scale_factor", 1e-3))
     frames = data.get("frames")
