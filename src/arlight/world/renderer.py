@@ -1,0 +1,202 @@
+"""The reality renderer: Mitsuba path tracing of linear HDR radiance, plus a G-buffer (depth,
+normal, albedo, glossiness) for any arlight camera model (pinhole, fisheye, Scaramuzza).
+
+Rays come from arlight's own camera models (so projection conventions are exactly those of
+:mod:`arlight.core.cameras`) and go through the Mitsuba integrator directly. Results are
+deterministic by seed and cached on disk by content (:mod:`arlight.world.render_cache`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from arlight.core.backend import mitsuba
+from arlight.core.cameras import Camera, EquidistantFisheyeCamera, PinholeCamera, ScaramuzzaCamera, pixel_grid
+from arlight.core.pose import invert, transform_points
+from arlight.world import render_cache
+from arlight.world.mitsuba_scene import Content, LightOverride, MitsubaSceneBuilder, resolve_path
+from arlight.world.scene import Scene
+
+RENDERER_VERSION = 1
+MAX_RAYS_PER_LAUNCH = 1 << 22
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    """spp: samples per pixel; max_depth: path length (Mitsuba's, 2 = direct light only); seed."""
+
+    spp: int = 64
+    max_depth: int = 8
+    seed: int = 0
+
+
+@dataclass
+class GBuffer:
+    """Primary-hit data at pixel centres. position, normal (world, shading), albedo: (H, W, 3)
+    float32; depth: (H, W) float32 metres along the camera's z axis (0 = no hit); glossy: (H, W)
+    bool, the surface has a glossy lobe; hit: (H, W) bool."""
+
+    position: np.ndarray
+    normal: np.ndarray
+    albedo: np.ndarray
+    depth: np.ndarray
+    glossy: np.ndarray
+    hit: np.ndarray
+
+
+@dataclass
+class Render:
+    """radiance: (H, W, 3) float32 W/(sr m^2); noise: (H, W, 3) float32, the Monte Carlo standard
+    error of each pixel's mean; gbuffer: primary-hit data."""
+
+    radiance: np.ndarray
+    noise: np.ndarray
+    gbuffer: GBuffer
+
+    def relative_noise(self) -> float:
+        """Mean standard error relative to the mean radiance (a single figure of remaining noise)."""
+        return float(self.noise.mean() / max(self.radiance.mean(), 1e-12))
+
+
+def camera_rays(camera: Camera, world_from_camera: np.ndarray, pixels: np.ndarray) -> tuple[np.ndarray, np.ndarray,
+                                                                                            np.ndarray]:
+    """World-space rays through image coordinates ``pixels`` (N, 2).
+
+    Returns origins (N, 3), unit directions (N, 3) float64 and valid (N,) bool (inside the
+    imaged field: a fisheye's image circle).
+    """
+    directions = camera.unproject(pixels)
+    if isinstance(camera, PinholeCamera):
+        valid = np.ones(len(pixels), bool)
+    else:
+        theta = np.arccos(np.clip(directions[:, 2], -1.0, 1.0))
+        valid = theta <= camera.max_theta
+    world = directions @ np.asarray(world_from_camera)[:3, :3].T
+    origins = np.broadcast_to(np.asarray(world_from_camera)[:3, 3], world.shape)
+    return origins, world, valid
+
+
+def _mi_rays(mi, origins: np.ndarray, directions: np.ndarray):
+    o, d = origins.astype(np.float32), directions.astype(np.float32)
+    return mi.Ray3f(mi.Point3f(o[:, 0], o[:, 1], o[:, 2]), mi.Vector3f(d[:, 0], d[:, 1], d[:, 2]))
+
+
+def _to_numpy(vector) -> np.ndarray:
+    return np.asarray(vector).T.astype(np.float32)
+
+
+class RealityRenderer:
+    """Renders one scene from any camera; caches Mitsuba scenes in memory and results on disk."""
+
+    def __init__(self, scene: Scene, base_dir: Path, use_cache: bool = True) -> None:
+        self.scene, self.base_dir, self.use_cache = scene, base_dir, use_cache
+        self.builder = MitsubaSceneBuilder(scene, base_dir)
+        self._loaded: dict[tuple, object] = {}
+        self._integrators: dict[int, object] = {}
+
+    def mitsuba_scene(self, content: Content = "real", overrides: dict[str, LightOverride] | None = None):
+        key = (content, tuple(sorted((overrides or {}).items())))
+        if key not in self._loaded:
+            self._loaded[key] = self.builder.build(content, overrides)
+        return self._loaded[key]
+
+    def _referenced_files(self) -> list[Path]:
+        specs = [s.file for s in self.scene.shapes if s.file] + [o.mesh for o in self.scene.virtual_objects]
+        specs += [e.envmap for e in self.scene.emitters if e.envmap]
+        specs += [m.texture.file for m in self.scene.materials.values() if m.texture and m.texture.file]
+        paths = [resolve_path(s, self.base_dir) for s in specs if not s.startswith("builtin:")]
+        return [p for p in paths if p is not None and p.is_file()]
+
+    def _key(self, kind: str, camera: Camera, pose: np.ndarray, content: Content,
+             overrides: dict[str, LightOverride] | None, settings: RenderSettings | None) -> str:
+        description = {
+            "kind": kind, "version": RENDERER_VERSION, "scene": self.scene.model_dump(mode="json"),
+            "camera": [type(camera).__name__, dataclasses.asdict(camera)], "pose": np.asarray(pose, np.float64),
+            "content": content, "overrides": {k: dataclasses.asdict(v) for k, v in sorted((overrides or {}).items())},
+            "settings": dataclasses.asdict(settings) if settings else None,
+        }
+        description["camera"][1].pop("_lookup", None)
+        return render_cache.content_key(description, self._referenced_files())
+
+    def render(self, camera: Camera, world_from_camera: np.ndarray, settings: RenderSettings = RenderSettings(),
+               content: Content = "real", overrides: dict[str, LightOverride] | None = None) -> Render:
+        """Path-traced radiance and the G-buffer of ``content`` seen by ``camera`` at ``world_from_camera``."""
+        key = self._key("render", camera, world_from_camera, content, overrides, settings)
+        cached = render_cache.load(key) if self.use_cache else None
+        if cached is not None:
+            return Render(cached["radiance"], cached["noise"],
+                          GBuffer(**{f.name: cached[f.name] for f in dataclasses.fields(GBuffer)}))
+        scene = self.mitsuba_scene(content, overrides)
+        radiance, noise = self._radiance(scene, camera, world_from_camera, settings)
+        gbuffer = self.gbuffer(camera, world_from_camera, content, overrides)
+        if self.use_cache:
+            render_cache.store(key, {"radiance": radiance, "noise": noise, **dataclasses.asdict(gbuffer)})
+        return Render(radiance, noise, gbuffer)
+
+    def _integrator(self, max_depth: int):
+        if max_depth not in self._integrators:
+            self._integrators[max_depth] = mitsuba().load_dict({"type": "path", "max_depth": max_depth})
+        return self._integrators[max_depth]
+
+    def _radiance(self, scene, camera: Camera, pose: np.ndarray, settings: RenderSettings) -> tuple[np.ndarray,
+                                                                                                     np.ndarray]:
+        mi = mitsuba()
+        integrator = self._integrator(settings.max_depth)
+        pixels = pixel_grid(camera.width, camera.height)
+        count = len(pixels)
+        per_launch = max(1, min(settings.spp, MAX_RAYS_PER_LAUNCH // count))
+        total = np.zeros((count, 3))
+        squares = np.zeros((count, 3))
+        rng = np.random.default_rng(settings.seed)
+        sampler = mi.load_dict({"type": "independent"})
+        done, launch = 0, 0
+        while done < settings.spp:
+            batch = min(per_launch, settings.spp - done)
+            jitter = rng.uniform(-0.5, 0.5, (batch * count, 2))
+            origins, directions, valid = camera_rays(camera, pose, np.tile(pixels, (batch, 1)) + jitter)
+            sampler.seed(settings.seed * 1_000_003 + launch, batch * count)
+            value, _, _ = integrator.sample(scene, sampler, _mi_rays(mi, origins, directions))
+            samples = np.where(valid[:, None], _to_numpy(value), 0.0).reshape(batch, count, 3).astype(np.float64)
+            samples = np.nan_to_num(samples, nan=0.0, posinf=0.0)
+            total += samples.sum(0)
+            squares += (samples**2).sum(0)
+            done += batch
+            launch += 1
+        mean = total / settings.spp
+        variance = np.maximum(squares / settings.spp - mean**2, 0.0) / max(settings.spp - 1, 1)
+        shape = (camera.height, camera.width, 3)
+        return mean.reshape(shape).astype(np.float32), np.sqrt(variance).reshape(shape).astype(np.float32)
+
+    def gbuffer(self, camera: Camera, world_from_camera: np.ndarray, content: Content = "real",
+                overrides: dict[str, LightOverride] | None = None) -> GBuffer:
+        """Primary hits at pixel centres: position, shading normal, albedo, z-depth, glossiness."""
+        mi = mitsuba()
+        scene = self.mitsuba_scene(content, overrides)
+        origins, directions, valid = camera_rays(camera, world_from_camera, pixel_grid(camera.width, camera.height))
+        si = scene.ray_intersect(_mi_rays(mi, origins, directions))
+        hit = np.asarray(si.is_valid()) & valid
+        bsdf = si.bsdf()
+        albedo = _to_numpy(bsdf.eval_diffuse_reflectance(si))
+        glossy = np.asarray(mi.has_flag(bsdf.flags(), mi.BSDFFlags.Glossy)) & hit
+        position = _to_numpy(si.p)
+        normal = _to_numpy(si.sh_frame.n)
+        in_camera = transform_points(invert(world_from_camera), position.astype(np.float64))
+        depth = np.where(hit, in_camera[:, 2], 0.0)
+        shape = (camera.height, camera.width)
+        zero = ~hit[:, None]
+        return GBuffer(
+            position=np.where(zero, 0.0, position).reshape(*shape, 3).astype(np.float32),
+            normal=np.where(zero, 0.0, normal).reshape(*shape, 3).astype(np.float32),
+            albedo=np.where(zero, 0.0, albedo).reshape(*shape, 3).astype(np.float32),
+            depth=depth.reshape(shape).astype(np.float32),
+            glossy=glossy.reshape(shape),
+            hit=hit.reshape(shape),
+        )
+
+
+__all__ = ["Camera", "EquidistantFisheyeCamera", "GBuffer", "RealityRenderer", "Render", "RenderSettings",
+           "ScaramuzzaCamera", "camera_rays"]
