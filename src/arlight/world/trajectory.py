@@ -1,0 +1,57 @@
+"""Smooth handheld camera paths: an orbit around a point of interest with a hand's slow shake."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from arlight.core.pose import look_at
+from arlight.world.scene import Scene
+
+
+@dataclass(frozen=True)
+class Orbit:
+    """An arc of ``sweep_deg`` degrees from ``start_deg`` around ``target`` (3,) at ``radius``
+    metres and eye ``height``, always looking at the target. ``shake_m`` and ``shake_deg`` are
+    the amplitudes of the hand's smooth tremor (sums of slow sinusoids with random phases)."""
+
+    target: tuple[float, float, float]
+    radius: float = 1.5
+    height: float = 1.45
+    start_deg: float = 200.0
+    sweep_deg: float = 200.0
+    shake_m: float = 0.02
+    shake_deg: float = 1.0
+    seed: int = 0
+
+    def poses(self, count: int) -> np.ndarray:
+        """``count`` world_from_camera poses ``(count, 4, 4)`` along the arc (OpenCV axes)."""
+        rng = np.random.default_rng(self.seed)
+        t = np.linspace(0.0, 1.0, count)
+        angles = np.radians(self.start_deg + self.sweep_deg * t)
+        target = np.asarray(self.target, np.float64)
+        frequencies = np.array([0.7, 1.9, 3.1])
+        phases = rng.uniform(0, 2 * np.pi, (6, 3))
+
+        def tremor(row: int) -> np.ndarray:
+            return np.sin(2 * np.pi * frequencies[None] * t[:, None] + phases[row][None]).sum(1) / 3
+
+        eyes = np.stack([target[0] + self.radius * np.cos(angles), np.full(count, self.height),
+                         target[2] + self.radius * np.sin(angles)], axis=1)
+        eyes += self.shake_m * np.stack([tremor(0), tremor(1), tremor(2)], axis=1)
+        distance = np.linalg.norm(eyes - target, axis=1, keepdims=True)
+        aim = target + distance * np.radians(self.shake_deg) * np.stack([tremor(3), tremor(4), tremor(5)], axis=1)
+        return np.stack([look_at(eye, point) for eye, point in zip(eyes, aim)])
+
+
+def default_orbit(scene: Scene, seed: int = 0) -> Orbit:
+    """An orbit around the scene's first virtual object (else the room's centre), sized to the room."""
+    low, high = np.asarray(scene.room_min), np.asarray(scene.room_max)
+    if scene.virtual_objects:
+        target = np.asarray(scene.virtual_objects[0].position, np.float64) + [0, 0.1, 0]
+    else:
+        target = (low + high) / 2
+    margin = np.minimum(target - low, high - target)[[0, 2]].min()
+    radius = float(np.clip(margin - 0.3, 0.6, 1.8))
+    return Orbit(target=tuple(target), radius=radius, height=float(min(target[1] + 0.7, high[1] - 0.4)), seed=seed)
