@@ -42,3 +42,31 @@ def test_demo_writes_its_pictures(tmp_path):
     for name in ("camera", "with_object", "without_object", "augmented", "mask"):
         assert (tmp_path / f"{name}.png").is_file()
     assert "compose" in (tmp_path / "report.md").read_text()
+
+
+def test_simulate_and_groundtruth_commands(tmp_path, monkeypatch):
+    monkeypatch.setenv("ARLIGHT_CACHE", str(tmp_path / "cache"))
+    capture = tmp_path / "cap"
+    result = runner.invoke(app, ["simulate", "cornell", "--out", str(capture), "--frames", "2", "--resolution",
+                                 "32x24", "--spp", "2", "--depth", "sparse"])
+    assert result.exit_code == 0, result.output
+    info = runner.invoke(app, ["capture-info", str(capture)])
+    assert "2 listed, 2 readable" in info.output and "32x24" in info.output
+    result = runner.invoke(app, ["groundtruth", str(capture), "--object", "builtin:object", "--at", "1.5,0,1.4",
+                                 "--scale", "0.4", "--frames", "1", "--out", str(tmp_path / "gt"), "--spp", "4"])
+    assert result.exit_code == 0, result.output
+    for name in ("without.exr", "with.exr", "delta.exr", "mask.png", "augmented.png", "report.json"):
+        assert (tmp_path / "gt" / "000001" / name).is_file()
+    result = runner.invoke(app, ["groundtruth", str(capture), "--object", "builtin:object", "--at", "1,0,1",
+                                 "--frames", "7", "--out", str(tmp_path / "gt")])
+    assert result.exit_code == 1 and "has 2 frames" in result.output
+
+
+def test_simulate_fisheye_rig_command(tmp_path, monkeypatch):
+    monkeypatch.setenv("ARLIGHT_CACHE", str(tmp_path / "cache"))
+    result = runner.invoke(app, ["simulate", "cornell", "--device", "fisheye", "--out", str(tmp_path / "rig"),
+                                 "--frames", "2", "--resolution", "32x32", "--spp", "2", "--dynamic", "move"])
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "rig" / "cam3" / "000001.exr").is_file() and (tmp_path / "rig" / "rig.json").is_file()
+    bad = runner.invoke(app, ["simulate", "nowhere", "--out", str(tmp_path / "x")])
+    assert bad.exit_code == 1 and "no built-in scene" in bad.output

@@ -7,7 +7,7 @@ import logging
 import typer
 from rich.logging import RichHandler
 
-from arlight.cli import capture_info, demo, info
+from arlight.cli import capture_info, demo, groundtruth, info, simulate
 
 app = typer.Typer(no_args_is_help=True, add_completion=False,
                   help="arlight: physically based coherent augmented reality.")
@@ -22,3 +22,5 @@ def _setup(verbose: bool = typer.Option(False, "--verbose", "-v", help="Print de
 app.command("info")(info.info)
 app.command("capture-info")(capture_info.capture_info)
 app.command("demo")(demo.demo)
+app.command("simulate")(simulate.simulate)
+app.command("groundtruth")(groundtruth.groundtruth)

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
+import tomllib
 from importlib import resources
 from pathlib import Path
 
 from arlight.world.scene import Scene, SceneError, load_scene, parse_scene
-
-import tomllib
 
 BUILTIN = ("cornell", "office")
 
@@ -22,6 +21,7 @@ def builtin_scene(name: str) -> tuple[Scene, Path]:
 
 def open_scene(name_or_path: str | Path) -> tuple[Scene, Path]:
     """A built-in scene by name, or a TOML scene file."""
-    if str(name_or_path) in BUILTIN:
+    path = Path(name_or_path)
+    if str(name_or_path) in BUILTIN or (not path.suffix and not path.exists()):
         return builtin_scene(str(name_or_path))
-    return load_scene(name_or_path)
+    return load_scene(path)

@@ -130,8 +130,8 @@ class RealityRenderer:
         if cached is not None:
             return Render(cached["radiance"], cached["noise"],
                           GBuffer(**{f.name: cached[f.name] for f in dataclasses.fields(GBuffer)}))
-        scene = self.mitsuba_scene(content, overrides)
-        radiance, noise = self._radiance(scene, camera, world_from_camera, settings)
+        [(radiance, noise)] = self._radiance([self.mitsuba_scene(content, overrides)], camera, world_from_camera,
+                                             settings)
         gbuffer = self.gbuffer(camera, world_from_camera, content, overrides)
         if self.use_cache:
             render_cache.store(key, {"radiance": radiance, "noise": noise, **dataclasses.asdict(gbuffer)})
@@ -142,15 +142,22 @@ class RealityRenderer:
             self._integrators[max_depth] = mitsuba().load_dict({"type": "path", "max_depth": max_depth})
         return self._integrators[max_depth]
 
-    def _radiance(self, scene, camera: Camera, pose: np.ndarray, settings: RenderSettings) -> tuple[np.ndarray,
-                                                                                                     np.ndarray]:
+    def _radiance(self, scenes: list, camera: Camera, pose: np.ndarray, settings: RenderSettings) -> list[
+            tuple[np.ndarray, np.ndarray]]:
+        """Mean radiance and its standard error, (H, W, 3) each, for every scene in ``scenes``.
+
+        All scenes see the same camera rays and the same sampler seeds (correlated sampling).
+        Entry ``len(scenes)`` onwards hold, for each later scene k, the mean and standard error
+        of the per-sample difference scene k - scene 0.
+        """
         mi = mitsuba()
         integrator = self._integrator(settings.max_depth)
         pixels = pixel_grid(camera.width, camera.height)
         count = len(pixels)
         per_launch = max(1, min(settings.spp, MAX_RAYS_PER_LAUNCH // count))
-        total = np.zeros((count, 3))
-        squares = np.zeros((count, 3))
+        series = len(scenes) + len(scenes) - 1
+        total = np.zeros((series, count, 3))
+        squares = np.zeros((series, count, 3))
         rng = np.random.default_rng(settings.seed)
         sampler = mi.load_dict({"type": "independent"})
         done, launch = 0, 0
@@ -158,18 +165,43 @@ class RealityRenderer:
             batch = min(per_launch, settings.spp - done)
             jitter = rng.uniform(-0.5, 0.5, (batch * count, 2))
             origins, directions, valid = camera_rays(camera, pose, np.tile(pixels, (batch, 1)) + jitter)
-            sampler.seed(settings.seed * 1_000_003 + launch, batch * count)
-            value, _, _ = integrator.sample(scene, sampler, _mi_rays(mi, origins, directions))
-            samples = np.where(valid[:, None], _to_numpy(value), 0.0).reshape(batch, count, 3).astype(np.float64)
-            samples = np.nan_to_num(samples, nan=0.0, posinf=0.0)
-            total += samples.sum(0)
-            squares += (samples**2).sum(0)
+            rays = _mi_rays(mi, origins, directions)
+            values = []
+            for scene in scenes:
+                sampler.seed(settings.seed * 1_000_003 + launch, batch * count)
+                value, _, _ = integrator.sample(scene, sampler, rays)
+                samples = np.where(valid[:, None], _to_numpy(value), 0.0).reshape(batch, count, 3)
+                values.append(np.nan_to_num(samples.astype(np.float64), nan=0.0, posinf=0.0))
+            values += [v - values[0] for v in values[1:]]
+            for k, samples in enumerate(values):
+                total[k] += samples.sum(0)
+                squares[k] += (samples**2).sum(0)
             done += batch
             launch += 1
         mean = total / settings.spp
-        variance = np.maximum(squares / settings.spp - mean**2, 0.0) / max(settings.spp - 1, 1)
+        error = np.sqrt(np.maximum(squares / settings.spp - mean**2, 0.0) / max(settings.spp - 1, 1))
         shape = (camera.height, camera.width, 3)
-        return mean.reshape(shape).astype(np.float32), np.sqrt(variance).reshape(shape).astype(np.float32)
+        return [(m.reshape(shape).astype(np.float32), e.reshape(shape).astype(np.float32)) for m, e in zip(mean, error)]
+
+    def render_difference(self, camera: Camera, world_from_camera: np.ndarray, settings: RenderSettings,
+                          overrides: dict[str, LightOverride] | None = None) -> tuple[Render, Render, np.ndarray,
+                                                                                         np.ndarray]:
+        """L_r (real), L_{r+v} (real + virtual) and their difference with its standard error,
+        rendered with the same rays and seeds. Returns (without, with, delta, delta_noise)."""
+        key = self._key("difference", camera, world_from_camera, "real+virtual", overrides, settings)
+        cached = render_cache.load(key) if self.use_cache else None
+        if cached is None:
+            scenes = [self.mitsuba_scene("real", overrides), self.mitsuba_scene("real+virtual", overrides)]
+            (r, r_noise), (rv, rv_noise), (delta, delta_noise) = self._radiance(scenes, camera, world_from_camera,
+                                                                                settings)
+            cached = {"r": r, "r_noise": r_noise, "rv": rv, "rv_noise": rv_noise, "delta": delta,
+                      "delta_noise": delta_noise}
+            if self.use_cache:
+                render_cache.store(key, cached)
+        without = Render(cached["r"], cached["r_noise"], self.gbuffer(camera, world_from_camera, "real", overrides))
+        with_object = Render(cached["rv"], cached["rv_noise"],
+                             self.gbuffer(camera, world_from_camera, "real+virtual", overrides))
+        return without, with_object, cached["delta"], cached["delta_noise"]
 
     def gbuffer(self, camera: Camera, world_from_camera: np.ndarray, content: Content = "real",
                 overrides: dict[str, LightOverride] | None = None) -> GBuffer:

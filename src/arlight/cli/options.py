@@ -1,0 +1,42 @@
+"""Parsers for command-line values shared by several verbs (errors become Typer's usage errors)."""
+
+from __future__ import annotations
+
+import typer
+
+
+def resolution(text: str) -> tuple[int, int]:
+    """``WxH`` -> (width, height)."""
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError as error:
+        raise typer.BadParameter(f"{text!r} is not WIDTHxHEIGHT, e.g. 320x240") from error
+    if width <= 0 or height <= 0:
+        raise typer.BadParameter(f"{text!r}: width and height must be positive")
+    return width, height
+
+
+def vector3(text: str) -> tuple[float, float, float]:
+    """``X,Y,Z`` -> three floats."""
+    try:
+        x, y, z = (float(v) for v in text.split(","))
+    except ValueError as error:
+        raise typer.BadParameter(f"{text!r} is not X,Y,Z, e.g. 1.5,0,1.2") from error
+    return x, y, z
+
+
+def indices(text: str) -> list[int]:
+    """``3,7,10-12`` -> [3, 7, 10, 11, 12]."""
+    out: list[int] = []
+    try:
+        for part in text.split(","):
+            if "-" in part:
+                first, last = (int(v) for v in part.split("-"))
+                out += range(first, last + 1)
+            else:
+                out.append(int(part))
+    except ValueError as error:
+        raise typer.BadParameter(f"{text!r} is not a list of frame numbers like 0,5,10-12") from error
+    if not out or min(out) < 0:
+        raise typer.BadParameter(f"{text!r}: frame numbers must be non-negative")
+    return out
