@@ -37,11 +37,11 @@ def test_capture_info_reports_skipped_frames_and_fails_without_usable_ones(tmp_p
 
 @pytest.mark.slow
 def test_demo_writes_its_pictures(tmp_path):
-    result = runner.invoke(app, ["demo", "--out", str(tmp_path), "--resolution", "32", "--spp", "4"])
+    result = runner.invoke(app, ["demo", "--out", str(tmp_path), "--resolution", "32", "--spp", "4", "--frames", "2"])
     assert result.exit_code == 0, result.output
-    for name in ("camera", "with_object", "without_object", "augmented", "mask"):
+    for name in ("captured", "augmented", "truth_augmented", "mask", "side_by_side"):
         assert (tmp_path / f"{name}.png").is_file()
-    assert "compose" in (tmp_path / "report.md").read_text()
+    assert "RMSE" in (tmp_path / "report.md").read_text()
 
 
 def test_simulate_and_groundtruth_commands(tmp_path, monkeypatch):

@@ -1,9 +1,14 @@
-"""``arlight demo``: the main job on the built-in default scene.
+"""``arlight demo``: the main job on the built-in default scene (the office).
 
-The natural-environment pipeline (capture, reconstruction, augmentation) is not built yet, so
-the demo runs what exists: differential rendering of a virtual object into Mitsuba's Cornell
-box. A noisy path-traced image stands in for the camera photo L_c; L_r and L_{r+v} are rendered
-with the same seed (correlated sampling) and composed by thesis eq. 4.4.
+The natural-environment pipeline (colour compensation, reconstruction, augmentation by Monte
+Carlo sampling) is not built yet, so the demo runs what exists, end to end on synthetic truth:
+
+1. simulate a short handheld capture of the office with the mobile RGB-D device (cached);
+2. path-trace the ground truth of the scene's virtual Bunny in one frame: L_r and L_{r+v} with
+   the same seeds, the object mask and the difference;
+3. compose: the captured frame, mapped to radiance with the device's true exposure and white
+   balance, plus the difference (thesis eq. 4.4), mapped back into the camera's colours;
+4. compare with the frame the camera would have captured had the Bunny been real.
 """
 
 from __future__ import annotations
@@ -12,85 +17,83 @@ import time
 from pathlib import Path
 
 import numpy as np
-import trimesh
 import typer
 from rich.console import Console
 
+from arlight.capture import open_capture
+from arlight.cli.progress import progress_bar
 from arlight.core import backend
 from arlight.core.colour import linear_to_srgb
 from arlight.core.composition import differential_compose
 from arlight.core.image_io import write_image
-from arlight.core.mesh import TriangleMesh, load_mesh
-from arlight.core.shared_data import shared_data
 from arlight.core.timing import StepTimer
-
-
-def _virtual_object() -> tuple[TriangleMesh, str]:
-    bunny = shared_data("meshes/bun_zipper_res2.ply")
-    if bunny is not None:
-        return load_mesh(bunny), "Stanford Bunny"
-    return TriangleMesh.from_trimesh(trimesh.creation.icosphere(subdivisions=3)), "built-in sphere"
-
-
-def _render(mi, scene_dict: dict, spp: int, seed: int) -> np.ndarray:
-    image = mi.render(mi.load_dict(scene_dict), spp=spp, seed=seed)
-    return np.asarray(image, np.float32)
+from arlight.world.builtin_scenes import builtin_scene
+from arlight.world.groundtruth import augmentation_truth
+from arlight.world.mobile_capture import SimulationTruth, pinhole_for, simulate_mobile_capture
+from arlight.world.mobile_device import DeviceSettings, MobileDevice
+from arlight.world.renderer import RenderSettings
+from arlight.world.trajectory import default_orbit
 
 
 def demo(
-    out: Path = typer.Option(Path("out/demo"), help="Folder for the pictures and the report."),
-    resolution: int = typer.Option(256, help="Image width and height in pixels."),
-    spp: int = typer.Option(64, help="Samples per pixel of each simulation."),
+    out: Path = typer.Option(Path("out/demo"), help="Folder for the capture, pictures and report."),
+    frames: int = typer.Option(8, min=2, help="Frames of the simulated capture."),
+    resolution: int = typer.Option(320, help="Image width (height is 3/4 of it)."),
+    spp: int = typer.Option(64, help="Samples per pixel of the ground-truth renders."),
 ) -> None:
-    """Run the main job on the built-in default scene and write pictures and a report."""
+    """Run the main job on the built-in office scene and write pictures and a report."""
     console = Console()
-    console.print("[bold]arlight demo[/bold]: differential rendering in the Cornell box "
-                  "(the NEI capture/augment pipeline is not built yet; this runs what exists)")
+    console.print("[bold]arlight demo[/bold] on the built-in office. The NEI capture and augmentation pipeline "
+                  "is not built yet: this runs the synthetic world and differential composition against truth.")
     try:
-        mi = backend.mitsuba()
+        console.print(f"backend: {backend.variant()}")
     except backend.BackendError as error:
         console.print(f"[red]backend unavailable:[/red] {error}")
         raise typer.Exit(1) from error
-    console.print(f"backend: {backend.variant()}")
     timer = StepTimer()
-    mesh, name = _virtual_object()
-    placed = mesh.placed(position=(-0.4, -1.0, 0.35), scale=0.7 / float(np.ptp(mesh.bounds[:, 1])), rotate_y_deg=20)
-
-    base = mi.cornell_box()
-    base["sensor"]["film"]["width"] = base["sensor"]["film"]["height"] = resolution
-    virtual = {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.75, 0.72, 0.65]}}
-    with_object = dict(base, virtual=placed.to_mitsuba("virtual", mi.load_dict(virtual)))
-    mask_scene = {"type": "scene", "sensor": base["sensor"], "virtual": placed.to_mitsuba("virtual"),
-                  "integrator": {"type": "aov", "aovs": "d:depth"}}
-
     start = time.perf_counter()
-    with timer.step("camera image (stand-in photo)"):
-        camera = _render(mi, base, spp, seed=1)
-    with timer.step("L_r (without object)"):
-        without = _render(mi, base, spp, seed=0)
-    with timer.step("L_r+v (with object)"):
-        with_obj = _render(mi, with_object, spp, seed=0)
-    with timer.step("object mask"):
-        mask = (_render(mi, mask_scene, 1, seed=0)[..., 0] > 0).astype(np.float32)
-    with timer.step("compose"):
-        augmented = differential_compose(camera, with_obj, without, mask)
+    scene, base_dir = builtin_scene("office")
+    width, height = resolution, resolution * 3 // 4
+    camera = pinhole_for(width, height, scene.view.fov_y_deg)
+    capture_dir = out / "capture"
+    with timer.step("simulate capture"), progress_bar(console, "simulating the office", frames) as advance:
+        simulate_mobile_capture(scene, base_dir, capture_dir, default_orbit(scene).poses(frames), camera,
+                                RenderSettings(spp=16), DeviceSettings(), on_frame=advance)
+    truth = SimulationTruth.read(capture_dir)
+    index = frames // 2
+    frame = open_capture(capture_dir)[index]
+    device = MobileDevice(camera, truth.settings)
+    state = truth.states[index]
+    with timer.step("ground truth L_r, L_r+v"):
+        result = augmentation_truth(scene, base_dir, camera, truth.poses[index], RenderSettings(spp=spp, seed=1),
+                                    device, state)
+    with timer.step("differential composition"):
+        camera_radiance = device.to_radiance(frame.colour_ldr, state)
+        augmented = differential_compose(camera_radiance, result.with_object.radiance, result.without.radiance,
+                                         result.mask)
+        augmented_ldr, _ = device.capture_colour(augmented, state, noise=False)
+    error = float(np.sqrt(np.mean((augmented_ldr - result.augmented_ldr) ** 2)))
     with timer.step("write"):
-        out.mkdir(parents=True, exist_ok=True)
-        pictures = {"camera": camera, "without_object": without, "with_object": with_obj,
-                    "difference_x4": np.abs(with_obj - without) * 4, "augmented": augmented}
+        pictures = {
+            "captured": frame.colour_ldr, "augmented": augmented_ldr, "truth_augmented": result.augmented_ldr,
+            "mask": result.mask,
+            "difference_x4": linear_to_srgb(np.clip(np.abs(result.delta) * state.exposure * 4, 0, 1)),
+        }
         for key, image in pictures.items():
-            write_image(out / f"{key}.png", linear_to_srgb(np.clip(image, 0, 1)))
-        write_image(out / "mask.png", mask)
-        write_image(out / "augmented.exr", augmented)
+            write_image(out / f"{key}.png", image)
+        write_image(out / "side_by_side.png", np.concatenate([frame.colour_ldr, augmented_ldr,
+                                                              result.augmented_ldr], axis=1))
     elapsed = time.perf_counter() - start
-    console.print(timer.table(f"demo steps ({resolution}x{resolution}, {spp} spp, {name})"))
+    console.print(timer.table(f"demo steps ({width}x{height}, frame {index} of {frames})"))
     report = out / "report.md"
-    rows = "\n".join(f"| {k} | {v:.1f} |" for k, v in timer.medians_ms().items())
+    rows = "\n".join(f"| {k} | {v:.0f} |" for k, v in timer.medians_ms().items())
     report.write_text(
-        f"# arlight demo\n\nBackend `{backend.variant()}`, {resolution}x{resolution}, {spp} spp, "
-        f"virtual object: {name}. Total {elapsed:.2f} s.\n\n"
-        "Differential rendering (thesis eq. 4.4): augmented = camera + (L_r+v - L_r) outside the mask, "
-        "L_r+v inside.\n\n| step | ms |\n|---|---|\n" + rows + "\n\n"
-        + "".join(f"![{k}]({k}.png) " for k in pictures) + "\n"
+        f"# arlight demo\n\nBackend `{backend.variant()}`; office scene, {frames} simulated frames at "
+        f"{width}x{height}; ground truth at {spp} spp. Total {elapsed:.1f} s.\n\n"
+        "Left to right: the captured frame, our augmentation (captured frame in radiance + L_r+v - L_r, "
+        "thesis eq. 4.4, mapped back through the device), and the frame the camera would have captured "
+        f"with a real Bunny. RMSE of our 8-bit frame against it: {error:.4f}.\n\n"
+        "![side by side](side_by_side.png)\n\n| step | ms |\n|---|---|\n" + rows + "\n"
     )
-    console.print(f"wrote {len(pictures) + 2} pictures and {report} in {elapsed:.1f} s")
+    console.print(f"RMSE against the truth-augmented frame: {error:.4f}")
+    console.print(f"wrote {len(pictures) + 1} pictures, the capture and {report} in {elapsed:.1f} s")

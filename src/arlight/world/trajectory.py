@@ -19,8 +19,8 @@ class Orbit:
     target: tuple[float, float, float]
     radius: float = 1.5
     height: float = 1.45
-    start_deg: float = 200.0
-    sweep_deg: float = 200.0
+    start_deg: float = 190.0
+    sweep_deg: float = 260.0
     shake_m: float = 0.02
     shake_deg: float = 1.0
     seed: int = 0
