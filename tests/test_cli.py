@@ -1,3 +1,4 @@
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -70,3 +71,25 @@ def test_simulate_fisheye_rig_command(tmp_path, monkeypatch):
     assert (tmp_path / "rig" / "cam3" / "000001.exr").is_file() and (tmp_path / "rig" / "rig.json").is_file()
     bad = runner.invoke(app, ["simulate", "nowhere", "--out", str(tmp_path / "x")])
     assert bad.exit_code == 1 and "no built-in scene" in bad.output
+
+
+def test_capture_command_on_a_simulated_capture(tmp_path, monkeypatch):
+    monkeypatch.setenv("ARLIGHT_CACHE", str(tmp_path / "cache"))
+    capture = tmp_path / "cap"
+    assert runner.invoke(app, ["simulate", "office", "--out", str(capture), "--frames", "3", "--resolution",
+                               "64x48", "--spp", "2"]).exit_code == 0
+    recon = tmp_path / "recon"
+    result = runner.invoke(app, ["capture", str(capture), "--out", str(recon), "--gbuffer", "64x36", "--corrected"])
+    assert result.exit_code == 0, result.output
+    import json
+
+    from arlight.core.pointcloud_io import read_ply
+
+    compensation = json.loads((recon / "compensation.json").read_text())
+    assert [f["status"] for f in compensation["frames"]][0] == "ok" and len(compensation["frames"]) == 3
+    assert compensation["frames"][0]["C"] == [[1, 0, 0], [0, 1, 0], [0, 0, 1]]  # C_0 = I
+    cloud = read_ply(recon / "points.ply")
+    assert len(cloud) > 100 and np.allclose(np.linalg.norm(cloud.normals, axis=1), 1, atol=1e-3)
+    timing = json.loads((recon / "timing.json").read_text())
+    assert {"update_ct", "gbuffer_splat", "normal_estimation"} <= set(timing["steps_ms"])
+    assert (recon / "corrected" / "000002.exr").is_file()

@@ -7,7 +7,7 @@ import logging
 import typer
 from rich.logging import RichHandler
 
-from arlight.cli import capture_info, demo, groundtruth, info, simulate
+from arlight.cli import bench, capture, capture_info, demo, groundtruth, info, simulate
 
 app = typer.Typer(no_args_is_help=True, add_completion=False,
                   help="arlight: physically based coherent augmented reality.")
@@ -24,3 +24,5 @@ app.command("capture-info")(capture_info.capture_info)
 app.command("demo")(demo.demo)
 app.command("simulate")(simulate.simulate)
 app.command("groundtruth")(groundtruth.groundtruth)
+app.command("capture")(capture.capture)
+app.command("bench")(bench.bench)

@@ -12,6 +12,7 @@ import os
 os.environ.setdefault("COLOUR_SCIENCE__FILTER_USAGE_WARNINGS", "True")
 
 import colour  # noqa: E402
+import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 #: Rec. 709 luminance weights: the Y row of the sRGB-to-XYZ matrix, shape (3,).
@@ -40,8 +41,13 @@ def linear_to_gamma(values: np.ndarray, gamma: float = 2.2) -> np.ndarray:
 
 
 def rgb_to_hsv(rgb: np.ndarray) -> np.ndarray:
-    """RGB in [0, 1] -> HSV with hue, saturation and value all in [0, 1]; ``(..., 3)`` float32."""
-    return np.asarray(colour.RGB_to_HSV(np.asarray(rgb, np.float64)), np.float32)
+    """RGB (non-negative; values above 1 allowed) -> HSV with hue and saturation in [0, 1] and
+    value = max(R, G, B); ``(..., 3)`` float32. OpenCV's float conversion (hue in degrees) is
+    about 20 times faster than colour-science's on a frame."""
+    rgb = np.ascontiguousarray(rgb, np.float32)
+    hsv = cv2.cvtColor(rgb.reshape(-1, 1, 3), cv2.COLOR_RGB2HSV).reshape(rgb.shape)
+    hsv[..., 0] /= 360.0
+    return hsv
 
 
 def hsv_to_rgb(hsv: np.ndarray) -> np.ndarray:

@@ -42,7 +42,7 @@ class DeviceSettings:
     gamma: float = 2.2
     shot_noise: float = 2e-4
     read_noise: float = 1e-3
-    vignetting: float = 0.3
+    vignetting: float = 0.0
     depth: str = "dense"
     sparse_every: int = 5
     sparse_count: tuple[int, int] = (3000, 14000)

@@ -1,0 +1,32 @@
+"""``arlight bench NAME --out DIR``: run a benchmark, write DIR/NAME.json and print its table."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+from rich.console import Console
+
+from arlight.eval import bench_nei_capture
+
+BENCHES = {"nei-capture": bench_nei_capture}
+
+
+def bench(
+    name: str = typer.Argument(..., help=f"One of: {', '.join(BENCHES)}."),
+    out: Path = typer.Option(Path("out/bench"), "--out", help="Folder for NAME.json and its inputs."),
+) -> None:
+    """Run a benchmark and write its figures (machine and backend included)."""
+    console = Console()
+    if name not in BENCHES:
+        console.print(f"[red]error:[/red] unknown benchmark {name!r} (have {', '.join(BENCHES)})")
+        raise typer.Exit(1)
+    module = BENCHES[name]
+    with console.status(f"running {name} (this takes minutes)"):
+        figures = module.run(out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"{name}.json"
+    path.write_text(json.dumps(figures, indent=1))
+    console.print(module.table(figures))
+    console.print(f"wrote {path}")

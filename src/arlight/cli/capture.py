@@ -1,0 +1,41 @@
+"""``arlight capture INPUT --out RECON``: colour compensation, normals and the HDR point cloud."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.console import Console
+
+from arlight.capture import CaptureError, open_capture
+from arlight.cli.options import resolution as parse_resolution
+from arlight.cli.progress import progress_bar
+from arlight.nei.acquisition import AcquisitionSettings
+from arlight.nei.reconstruction import corrected_frame_writer, reconstruct, write_reconstruction
+
+
+def capture(
+    input: Path = typer.Argument(..., help="Capture folder (or transforms.json / capture.json)."),
+    out: Path = typer.Option(..., "--out", help="Reconstruction folder."),
+    format: str = typer.Option("auto", help="auto, arlight, tum, 7scenes or nerfstudio."),
+    gbuffer: str = typer.Option("320x180", help="G-buffer WIDTHxHEIGHT."),
+    corrected: bool = typer.Option(False, help="Also write the compensated HDR frames (EXR)."),
+) -> None:
+    """Run the acquisition pipeline over INPUT and write points.ply, compensation.json, timing.json."""
+    console = Console()
+    try:
+        cap = open_capture(input, format)
+        settings = AcquisitionSettings(gbuffer=parse_resolution(gbuffer))
+        with progress_bar(console, "capturing the environment", len(cap)) as advance:
+            result = reconstruct(cap, settings, on_frame=advance,
+                                 on_result=corrected_frame_writer(out) if corrected else None)
+    except CaptureError as error:
+        console.print(f"[red]error:[/red] {error}")
+        raise typer.Exit(1) from error
+    write_reconstruction(result, out, cap)
+    console.print(result.timer.table("acquisition (thesis table 7.1)"))
+    statuses = [r.compensation.status for r in result.results]
+    console.print(f"{len(result.pipeline.grid)} environment samples; frames ok {statuses.count('ok')}, "
+                  f"approximated {statuses.count('approximated')}, failed {statuses.count('failed')}; "
+                  f"{cap.skipped_summary()}")
+    console.print(f"wrote {out / 'points.ply'}, {out / 'compensation.json'}, {out / 'timing.json'}")

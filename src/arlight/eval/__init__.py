@@ -1,0 +1,1 @@
+"""Metrics, ground-truth comparisons and benchmarks (one module per ``arlight bench NAME``)."""

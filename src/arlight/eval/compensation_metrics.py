@@ -1,0 +1,50 @@
+"""Error measures of colour compensation: against simulator truth, and photometric consistency
+of real frames reprojected through depth and pose."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from arlight.capture.frame import Frame
+from arlight.core.colour import gamma_to_linear, luminance
+from arlight.core.pose import invert, transform_points
+from arlight.core.cameras import backproject_depth
+
+
+def relative_transform_error(estimate: np.ndarray, truth: np.ndarray, colours: np.ndarray) -> float:
+    """Median over colours (N, 3) of |C u - T u| / |T u| for an estimated and a true 3x3 transform."""
+    target = colours @ np.asarray(truth).T
+    return float(np.median(np.linalg.norm(colours @ np.asarray(estimate).T - target, axis=1)
+                           / np.maximum(np.linalg.norm(target, axis=1), 1e-9)))
+
+
+def reprojected_log_ratio(first: Frame, second: Frame, transform_first: np.ndarray, transform_second: np.ndarray,
+                          gamma: float = 2.2, stride: int = 4) -> float:
+    """Mean |log(Y_1 / Y_2)| of luminance over pixels of ``second`` seen in ``first``.
+
+    Each frame's linearised colours are mapped by its transform (identity for raw frames).
+    Pixels of ``second`` are lifted with its depth, projected into ``first`` and compared with
+    the nearest pixel there; dark or saturated pixels and pixels whose depth disagrees with
+    ``first``'s (occlusion) by more than 5 % are left out. NaN if no pixel overlaps.
+    """
+    camera = second.camera
+    points = backproject_depth(camera, second.depth)[::stride, ::stride].reshape(-1, 3)
+    colours = second.colour_ldr[::stride, ::stride].reshape(-1, 3)
+    valid = np.isfinite(points[:, 2])
+    world = transform_points(second.world_from_camera, points[valid].astype(np.float64))
+    in_first = transform_points(invert(first.world_from_camera), world)
+    pixels, front = first.camera.project(in_first)
+    column, row = np.round(pixels[:, 0]).astype(int), np.round(pixels[:, 1]).astype(int)
+    inside = front & (column >= 0) & (column < first.camera.width) & (row >= 0) & (row < first.camera.height)
+    c1 = np.zeros((inside.sum(), 3), np.float32)
+    c1[:] = first.colour_ldr[row[inside], column[inside]]
+    c2 = colours[valid][inside]
+    depth_first = first.depth[row[inside], column[inside]]
+    agree = np.abs(depth_first - in_first[inside, 2]) < 0.05 * in_first[inside, 2]
+    usable = agree & (c1.min(1) > 0.03) & (c1.max(1) < 0.97) & (c2.min(1) > 0.03) & (c2.max(1) < 0.97)
+    if not usable.any():
+        return float("nan")
+    y1 = luminance(gamma_to_linear(c1[usable], gamma) @ np.asarray(transform_first, np.float32).T)
+    y2 = luminance(gamma_to_linear(c2[usable], gamma) @ np.asarray(transform_second, np.float32).T)
+    keep = (y1 > 0) & (y2 > 0)
+    return float(np.mean(np.abs(np.log(y1[keep] / y2[keep]))))

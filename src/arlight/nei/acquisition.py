@@ -1,0 +1,154 @@
+"""The acquisition pipeline of natural environment illumination (thesis sections 7.1 to 7.3,
+table 7.1): per frame, splat the point cloud into the G-buffer (the reference image), estimate
+the colour compensation C_t, correct the frame, and on depth frames estimate normals and add
+environment samples to the hash grid, removing those the camera now sees through.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from arlight.capture.frame import Frame
+from arlight.core.cameras import PinholeCamera
+from arlight.core.colour import gamma_to_linear, linear_to_gamma
+from arlight.core.pose import transform_directions, transform_points
+from arlight.core.timing import StepTimer
+from arlight.nei.compensation import ColourCompensator, CompensationSettings, FrameCompensation, apply_transform
+from arlight.nei.hash_grid import HashGrid
+from arlight.nei.normals import NormalSettings, estimate_normals, neighbour_lists
+from arlight.nei.splatting import SplatBuffer, splat
+
+SPARSE_NORMALS = NormalSettings(radius=10.0, k=30)
+DENSE_NORMALS = NormalSettings(radius=4.5, k=16)
+
+
+@dataclass(frozen=True)
+class AcquisitionSettings:
+    """gbuffer: (width, height) of the G-buffer; sparse_normals / dense_normals: neighbourhoods
+    for sparse samples (at the depth image's resolution) and for dense depth (resampled to the
+    G-buffer, then every ``dense_stride``-th pixel in each direction, about as many samples as a
+    Tango frame); capacity, cell_size: the hash grid; removal_margin: metres; gamma: the assumed
+    camera response."""
+
+    gbuffer: tuple[int, int] = (320, 180)
+    sparse_normals: NormalSettings = SPARSE_NORMALS
+    dense_normals: NormalSettings = DENSE_NORMALS
+    dense_stride: int = 2
+    capacity: int = 1 << 22
+    cell_size: float = 0.005
+    removal_margin: float = 0.05
+    gamma: float = 2.2
+    compensation: CompensationSettings = field(default_factory=CompensationSettings)
+
+
+@dataclass
+class FrameResult:
+    """What one frame produced: its compensation, the G-buffer (filled) and sample counts."""
+
+    compensation: FrameCompensation
+    gbuffer: SplatBuffer
+    added: int = 0
+    removed: int = 0
+    normals_found: int = 0
+    samples_in: int = 0
+
+
+def nearest_resample(image: np.ndarray, width: int, height: int) -> np.ndarray:
+    """Nearest-neighbour resampling with pixel centres aligned ((x + 0.5) * scale - 0.5), unlike
+    OpenCV's INTER_NEAREST, which floors and so shifts the image by up to half a source pixel."""
+    src_h, src_w = image.shape[:2]
+    columns = np.clip(np.round((np.arange(width) + 0.5) * src_w / width - 0.5).astype(int), 0, src_w - 1)
+    rows = np.clip(np.round((np.arange(height) + 0.5) * src_h / height - 0.5).astype(int), 0, src_h - 1)
+    return image[rows[:, None], columns[None, :]]
+
+
+class AcquisitionPipeline:
+    """Stateful: feed frames in capture order with :meth:`process`."""
+
+    def __init__(self, camera: PinholeCamera, settings: AcquisitionSettings = AcquisitionSettings(),
+                 timer: StepTimer | None = None) -> None:
+        self.camera, self.settings = camera, settings
+        self.gcamera = camera.scaled(*settings.gbuffer)
+        self.grid = HashGrid(settings.capacity, settings.cell_size)
+        self.compensator = ColourCompensator(settings.compensation)
+        self.timer = timer or StepTimer()
+
+    def _samples(self, frame: Frame) -> tuple[PinholeCamera, np.ndarray, NormalSettings]:
+        """Depth samples (x, y, depth) and the camera and neighbourhood they are expressed in."""
+        if frame.sparse_depth is not None:
+            return frame.camera, frame.sparse_depth, self.settings.sparse_normals
+        w, h = self.settings.gbuffer
+        depth = nearest_resample(frame.depth, w, h)
+        stride = self.settings.dense_stride
+        sparse = np.zeros_like(depth)
+        sparse[::stride, ::stride] = depth[::stride, ::stride]
+        rows, columns = np.nonzero(sparse > 0)
+        return self.gcamera, np.column_stack([columns, rows, depth[rows, columns]]).astype(np.float32), \
+            self.settings.dense_normals
+
+    def process(self, frame: Frame) -> FrameResult:
+        """Run the pipeline on one frame (timed step by step into :attr:`timer`)."""
+        t, s = self.timer, self.settings
+        with t.step("get_colour_image"):
+            # average in linear light (averaging encoded values would bias dark, and the bias compounds
+            # from frame to frame through the reference), then re-encode for the pair selection
+            linear = cv2.resize(gamma_to_linear(frame.colour_ldr, s.gamma), s.gbuffer, interpolation=cv2.INTER_AREA)
+            small = linear_to_gamma(linear, s.gamma)
+        with t.step("gbuffer_splat"):
+            buffer = splat(self.gcamera, frame.world_from_camera, self.grid)
+        with t.step("push_pull"):
+            filled = buffer.filled()
+        with t.step("update_ct"):
+            compensation = self.compensator.update(frame.index, small, filled.radiance, filled.coverage)
+        with t.step("apply_ct"):
+            corrected = apply_transform(linear, compensation.C)
+        result = FrameResult(compensation, filled)
+        if frame.has_depth and compensation.status == "ok":
+            self._fuse(frame, result)
+        with t.step("apply_ct_inverse"):
+            apply_transform(filled.radiance, compensation.C_inverse)  # the user's view in camera colours
+        self.last_corrected = corrected
+        return result
+
+    def _fuse(self, frame: Frame, result: FrameResult) -> None:
+        t, s = self.timer, self.settings
+        camera, samples, normal_settings = self._samples(frame)
+        result.samples_in = len(samples)
+        if len(samples) < 3:
+            return
+        with t.step("nearest_neighbours"):
+            lists, present = neighbour_lists(samples[:, :2], normal_settings)
+        with t.step("normal_estimation"):
+            normals = estimate_normals(camera, samples, normal_settings, (lists, present))
+        with t.step("add_samples"):
+            good = normals.valid
+            rays = camera.unproject(samples[good, :2])
+            points = rays / rays[:, 2:3] * normals.depth[good, None]
+            world = transform_points(frame.world_from_camera, points).astype(np.float32)
+            world_normals = transform_directions(frame.world_from_camera, normals.normals[good]).astype(np.float32)
+            # a sample's colour: the linear frame at the samples' resolution, box-filtered over 3x3
+            # pixels (a single pixel's noise would make the next frames' reference noisy, and the pair
+            # selection's filters turn a noisy reference into a biased one)
+            linear = cv2.resize(gamma_to_linear(frame.colour_ldr, s.gamma), (camera.width, camera.height),
+                                interpolation=cv2.INTER_AREA)
+            linear = cv2.blur(linear, (3, 3))
+            at = np.clip(np.round(samples[good, :2]).astype(np.int64), 0, [camera.width - 1, camera.height - 1])
+            radiance = apply_transform(linear[at[:, 1], at[:, 0]], result.compensation.C)
+            facing = np.abs(np.sum(normals.normals[good] * rays, axis=1))
+            confidence = (normals.neighbours[good] / normal_settings.k * facing).astype(np.float32)
+            result.added = self.grid.add(world, world_normals, radiance, confidence)
+            result.normals_found = int(good.sum())
+        with t.step("remove_samples"):
+            w, h = s.gbuffer
+            depth_image = np.zeros((h, w), np.float32)
+            gpix = np.clip(np.round(samples[good, :2] * [w / camera.width, h / camera.height]).astype(np.int64), 0,
+                           [w - 1, h - 1])
+            depth_image[gpix[:, 1], gpix[:, 0]] = normals.depth[good]
+            result.removed = self.grid.remove_in_front(self.gcamera, frame.world_from_camera, depth_image,
+                                                       s.removal_margin)
+
+
+__all__ = ["AcquisitionPipeline", "AcquisitionSettings", "FrameResult"]

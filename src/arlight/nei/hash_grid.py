@@ -1,0 +1,126 @@
+"""Environment samples in a probabilistic hash grid (thesis section 7.3, after [HJ10]).
+
+A sample (position, normal, radiance in reference space, confidence) goes to the slot of its
+virtual 5 mm cell's hash. An occupied slot is replaced with probability 1 / collisions, a
+counter per slot tracking how many samples have landed there. Samples that lie in front of the
+current depth image are removed: the camera sees through them, so they are not there (any more).
+
+The samples live in Dr.Jit arrays (on the GPU with the CUDA backend) so that splatting and
+removal run as device kernels; the hash, the collision counters and an occupancy mirror stay on
+the host, where the insertion decisions of a few thousand samples a frame are cheap.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from arlight.core.backend import mitsuba
+from arlight.core.cameras import PinholeCamera
+from arlight.core.pointcloud_io import PointCloud
+from arlight.nei.device_projection import project_to_pixels
+
+_PRIMES = np.array([73856093, 19349663, 83492791], np.int64)  # Teschner et al. 2003 spatial hash
+
+
+class HashGrid:
+    """Fixed-capacity store of environment samples.
+
+    capacity: slots (4M in the thesis); cell_size: metres of the virtual grid; seed: for the
+    probabilistic replacement.
+    """
+
+    def __init__(self, capacity: int = 1 << 22, cell_size: float = 0.005, seed: int = 0) -> None:
+        import drjit as dr
+
+        mi = mitsuba()
+        self.capacity, self.cell_size = capacity, cell_size
+        self.positions = dr.zeros(mi.Point3f, capacity)
+        self.normals = dr.zeros(mi.Vector3f, capacity)
+        self.radiance = dr.zeros(mi.Color3f, capacity)
+        self.confidence = dr.zeros(mi.Float, capacity)
+        self.occupied = dr.zeros(mi.Bool, capacity)
+        self._occupied = np.zeros(capacity, bool)
+        self.collisions = np.zeros(capacity, np.int32)
+        self._rng = np.random.default_rng(seed)
+        self._index = None  # compacted occupied slots, valid until the next add or removal
+
+    def __len__(self) -> int:
+        return int(self._occupied.sum())
+
+    def slots(self, positions: np.ndarray) -> np.ndarray:
+        """Slot of each position (N, 3): hash of its integer cell coordinates, (N,) int64."""
+        cells = np.floor(np.asarray(positions, np.float64) / self.cell_size).astype(np.int64)
+        return np.bitwise_xor.reduce(cells * _PRIMES, axis=1) % self.capacity
+
+    def add(self, positions: np.ndarray, normals: np.ndarray, radiance: np.ndarray,
+            confidence: np.ndarray) -> int:
+        """Insert samples (N, 3), (N, 3), (N, 3), (N,); returns how many were stored."""
+        import drjit as dr
+
+        mi = mitsuba()
+        slots = self.slots(positions)
+        np.add.at(self.collisions, slots, 1)
+        accept = ~self._occupied[slots] | (self._rng.uniform(size=len(slots)) * self.collisions[slots] < 1.0)
+        if not accept.any():
+            return 0
+        index = mi.UInt32(slots[accept].astype(np.uint32))
+        dr.scatter(self.positions, mi.Point3f(*np.asarray(positions, np.float32)[accept].T), index)
+        dr.scatter(self.normals, mi.Vector3f(*np.asarray(normals, np.float32)[accept].T), index)
+        dr.scatter(self.radiance, mi.Color3f(*np.asarray(radiance, np.float32)[accept].T), index)
+        dr.scatter(self.confidence, mi.Float(np.asarray(confidence, np.float32)[accept]), index)
+        dr.scatter(self.occupied, True, index)
+        dr.eval(self.positions, self.normals, self.radiance, self.confidence, self.occupied)
+        self._occupied[slots[accept]] = True
+        self._index = None
+        return int(accept.sum())
+
+    def occupied_indices(self):
+        """Slots holding a sample, as a Dr.Jit UInt32 array (cached between changes)."""
+        import drjit as dr
+
+        if self._index is None:
+            self._index = dr.compress(self.occupied)
+        return self._index
+
+    def gather(self, index):
+        """(positions, normals, radiance) of the given slots, as Dr.Jit arrays."""
+        import drjit as dr
+
+        mi = mitsuba()
+        return (dr.gather(mi.Point3f, self.positions, index), dr.gather(mi.Vector3f, self.normals, index),
+                dr.gather(mi.Color3f, self.radiance, index))
+
+    def remove_in_front(self, camera: PinholeCamera, world_from_camera: np.ndarray, depth: np.ndarray,
+                        margin: float = 0.05) -> int:
+        """Remove samples closer to the camera than the depth image (H, W) metres (0 = unknown)
+        by more than ``margin`` metres; returns how many were removed."""
+        import drjit as dr
+
+        mi = mitsuba()
+        index = self.occupied_indices()
+        if dr.width(index) == 0:
+            return 0
+        points = dr.gather(mi.Point3f, self.positions, index)
+        pixel, z, inside = project_to_pixels(camera, world_from_camera, points)
+        measured = dr.gather(mi.Float, mi.Float(np.asarray(depth, np.float32).ravel()), pixel, inside)
+        remove = inside & (measured > 0) & (z < measured - margin)
+        dr.scatter(self.occupied, False, index, remove)
+        dr.eval(self.occupied)
+        self._index = None
+        removed = np.asarray(index)[np.asarray(remove)]
+        self._occupied[removed] = False
+        self.collisions[removed] = 0
+        return len(removed)
+
+    def cloud(self) -> PointCloud:
+        """The stored samples as a host point cloud."""
+        import drjit as dr
+
+        mi = mitsuba()
+        index = self.occupied_indices()
+        positions, normals, radiance = self.gather(index)
+        confidence = dr.gather(mi.Float, self.confidence, index)
+        return PointCloud(np.asarray(positions).T.copy() if dr.width(index) else np.zeros((0, 3), np.float32),
+                          np.asarray(normals).T.copy() if dr.width(index) else np.zeros((0, 3), np.float32),
+                          np.asarray(radiance).T.copy() if dr.width(index) else np.zeros((0, 3), np.float32),
+                          np.asarray(confidence).copy())

@@ -1,0 +1,145 @@
+"""Normals, the hash grid, splatting and push-pull against analytic geometry and brute force."""
+
+import numpy as np
+import pytest
+
+from arlight.core.cameras import PinholeCamera
+from arlight.core.pose import look_at
+from arlight.nei.hash_grid import HashGrid
+from arlight.nei.normals import NormalSettings, estimate_normals, fit_planes, neighbour_lists
+from arlight.nei.push_pull import push_pull
+from arlight.nei.splatting import splat
+
+CAMERA = PinholeCamera(160, 120, 130.0, 130.0, 79.5, 59.5)
+
+
+def plane_samples(rng, normal, point, count, noise=0.0):
+    """Sparse samples (x, y, depth) of the plane n . (p - point) = 0 seen by CAMERA at the origin."""
+    xy = rng.uniform([0, 0], [159, 119], (count, 2))
+    rays = CAMERA.unproject(xy)
+    rays /= rays[:, 2:3]
+    t = np.dot(point, normal) / (rays @ normal)
+    depth = t + noise * rng.standard_normal(count)
+    return np.column_stack([xy, depth]).astype(np.float32), t
+
+
+def angle_deg(a, b):
+    return np.degrees(np.arccos(np.clip(np.abs(np.sum(a * b, 1)), 0, 1)))
+
+
+@pytest.mark.parametrize("thickness, tolerance", [(0.0, 1e-9), (0.01, 1e-4)])
+def test_fit_planes_matches_pca_on_thin_neighbourhoods(rng, thickness, tolerance):
+    """Exact on planar points; close to PCA's smallest-variance direction on thin ones (the
+    normal equations regress along one axis, PCA orthogonally: they part as the noise grows)."""
+    points = rng.normal(size=(200, 10, 3)) * [1.0, 0.6, thickness]
+    rotation = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    points = points @ rotation.T
+    normals, centroids, valid = fit_planes(points, np.ones((200, 10), bool), 1e-3)
+    for n, p in zip(normals, points):
+        eigenvalues, eigenvectors = np.linalg.eigh(np.cov((p - p.mean(0)).T))
+        assert abs(np.dot(n, eigenvectors[:, 0])) > 1 - tolerance
+    assert valid.all()
+    np.testing.assert_allclose(centroids, points.mean(axis=1), atol=1e-12)
+
+
+def test_two_samples_span_no_plane(rng):
+    points = rng.normal(size=(200, 10, 3))
+    _, _, two = fit_planes(points[:, :2], np.ones((200, 2), bool), 1e-3)
+    assert not two.any()  # two samples span no plane
+
+
+def test_sparse_plane_normals_and_refined_depth(rng):
+    normal = np.array([0.3, -0.8, -0.5])
+    normal /= np.linalg.norm(normal)
+    samples, true_depth = plane_samples(rng, normal, np.array([0.0, 0.4, 2.0]), 3000, noise=0.004)
+    result = estimate_normals(CAMERA, samples, NormalSettings(radius=7, k=16))
+    assert result.valid.mean() > 0.8  # a steep plane: the 0.1 m depth gate thins some neighbourhoods
+    assert np.median(angle_deg(result.normals[result.valid], normal[None])) < 2.0
+    assert np.all(np.sum(result.normals[result.valid] * [0, 0, 1], 1) < 0)  # facing the camera
+    refined, raw = result.depth[result.valid] - true_depth[result.valid], samples[result.valid, 2] - true_depth[
+        result.valid]
+    assert np.std(refined) < 0.6 * np.std(raw)  # plane fitting removes depth noise
+
+
+def test_depth_discontinuities_are_not_bridged(rng):
+    near, near_depth = plane_samples(rng, np.array([0, 0, -1.0]), np.array([0, 0, 1.0]), 1500)
+    far, _ = plane_samples(rng, np.array([0, 0, -1.0]), np.array([0, 0, 1.6]), 1500)
+    left = near[:, 0] < 80
+    samples = np.concatenate([near[left], far[~(far[:, 0] < 80)]])
+    result = estimate_normals(CAMERA, samples, NormalSettings(radius=7, k=16))
+    assert np.percentile(angle_deg(result.normals[result.valid], np.array([[0, 0, 1.0]])), 99) < 1.0
+
+
+def test_neighbour_lists_are_the_nearest_within_the_radius(rng):
+    xy = rng.uniform(0, 50, (400, 2))
+    settings = NormalSettings(radius=5.0, k=6)
+    lists, present = neighbour_lists(xy, settings)
+    for i in range(0, 400, 37):
+        d = np.linalg.norm(xy - xy[i], axis=1)
+        expected = [j for j in np.argsort(d, kind="stable") if d[j] <= 5.0][:6]
+        assert sorted(lists[i][present[i]].tolist()) == sorted(expected)
+
+
+def test_hash_grid_replacement_keeps_each_sample_with_equal_probability():
+    survivors = []
+    for seed in range(300):
+        grid = HashGrid(capacity=1024, seed=seed)
+        for k in range(4):  # four samples in the same 5 mm cell
+            grid.add(np.array([[0.001, 0.001, 0.001]], np.float32), np.zeros((1, 3), np.float32),
+                     np.full((1, 3), float(k), np.float32), np.ones(1, np.float32))
+        survivors.append(grid.cloud().radiance[0, 0])
+    counts = np.bincount(np.asarray(survivors, int), minlength=4)
+    assert len(grid) == 1 and counts.min() > 45  # about 75 each: reservoir sampling
+
+
+def test_samples_in_front_of_the_depth_image_are_removed():
+    grid = HashGrid(capacity=1 << 16)
+    pose = look_at([0, 0, 0], [0, 0, 1], up=(0, -1, 0))
+    points = np.array([[0, 0, 1.0], [0.1, 0, 2.0], [0, 0.1, 3.2]], np.float32)
+    grid.add(points, np.zeros_like(points), np.ones_like(points), np.ones(3, np.float32))
+    depth = np.full((120, 160), 3.0, np.float32)
+    removed = grid.remove_in_front(CAMERA, pose, depth, margin=0.05)
+    assert removed == 2 and len(grid) == 1
+    np.testing.assert_allclose(grid.cloud().positions, points[2:])
+
+
+def test_splat_keeps_the_nearest_surface(rng):
+    grid = HashGrid(capacity=1 << 18)
+    pose = look_at([0, 0, 0], [0, 0, 1], up=(0, -1, 0))  # the camera frame is the world frame here
+    for z, value in ((2.0, 0.2), (3.0, 0.9)):
+        n = 40000
+        xy = rng.uniform(-1.5, 1.5, (n, 2)) * z / 2
+        points = np.column_stack([xy, np.full(n, z)]).astype(np.float32)
+        grid.add(points, np.tile([0, 0, -1.0], (n, 1)).astype(np.float32), np.full((n, 3), value, np.float32),
+                 np.ones(n, np.float32))
+    stored = grid.cloud()  # what survived the probabilistic hash grid
+    layers = {}
+    for z in (2.0, 3.0):
+        pixels, _ = CAMERA.project(stored.positions[np.isclose(stored.positions[:, 2], z)])
+        pixels = np.round(pixels).astype(int)
+        inside = (pixels >= 0).all(1) & (pixels[:, 0] < 160) & (pixels[:, 1] < 120)
+        layers[z] = pixels[inside]
+    buffer = splat(CAMERA, pose, grid)
+    near = np.zeros((120, 160), bool)
+    near[layers[2.0][:, 1], layers[2.0][:, 0]] = True
+    np.testing.assert_allclose(buffer.depth[near], 2.0, atol=1e-5)  # the far layer never wins over the near
+    np.testing.assert_allclose(buffer.radiance[near], 0.2, atol=1e-6)
+    only_far = buffer.coverage & ~near
+    assert only_far.any()
+    np.testing.assert_allclose(buffer.depth[only_far], 3.0, atol=1e-5)
+    assert not buffer.coverage[~near & ~np.isin(np.arange(120 * 160).reshape(120, 160),
+                                                 layers[3.0][:, 1] * 160 + layers[3.0][:, 0])].any()
+
+
+def test_push_pull_fills_holes_from_neighbours(rng):
+    values = np.full((37, 53, 2), [0.3, 2.0], np.float32)
+    weights = (rng.uniform(size=(37, 53)) > 0.7).astype(np.float32)
+    filled, filled_w = push_pull(values * weights[..., None], weights)
+    np.testing.assert_allclose(filled, values, atol=1e-5)  # a constant stays constant
+    assert filled_w.min() > 0
+    ramp = np.linspace(0, 1, 53, dtype=np.float32)[None, :, None].repeat(37, 0)
+    mask = np.ones((37, 53), np.float32)
+    mask[10:20, 20:30] = 0
+    filled, _ = push_pull(ramp, mask)
+    assert np.abs(filled[10:20, 20:30, 0] - ramp[10:20, 20:30, 0]).max() < 0.1
+    np.testing.assert_array_equal(filled[mask > 0], ramp[mask > 0])
