@@ -46,10 +46,12 @@ class AcquisitionSettings:
 
 @dataclass
 class FrameResult:
-    """What one frame produced: its compensation, the G-buffer (filled) and sample counts."""
+    """What one frame produced: its compensation, the G-buffer (filled), the point cloud as the
+    user sees it in the camera's colours (C_t^-1 applied: the feedback view) and sample counts."""
 
     compensation: FrameCompensation
     gbuffer: SplatBuffer
+    feedback: np.ndarray | None = None
     added: int = 0
     removed: int = 0
     normals_found: int = 0
@@ -75,6 +77,7 @@ class AcquisitionPipeline:
         self.grid = HashGrid(settings.capacity, settings.cell_size)
         self.compensator = ColourCompensator(settings.compensation)
         self.timer = timer or StepTimer()
+        self.last_corrected: np.ndarray | None = None  # the latest frame in reference space, G-buffer size
 
     def _samples(self, frame: Frame) -> tuple[PinholeCamera, np.ndarray, NormalSettings]:
         """Depth samples (x, y, depth) and the camera and neighbourhood they are expressed in."""
@@ -109,7 +112,7 @@ class AcquisitionPipeline:
         if frame.has_depth and compensation.status == "ok":
             self._fuse(frame, result)
         with t.step("apply_ct_inverse"):
-            apply_transform(filled.radiance, compensation.C_inverse)  # the user's view in camera colours
+            result.feedback = apply_transform(filled.radiance, compensation.C_inverse)
         self.last_corrected = corrected
         return result
 
