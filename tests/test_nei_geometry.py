@@ -6,7 +6,7 @@ import pytest
 from arlight.core.cameras import PinholeCamera
 from arlight.core.pose import look_at
 from arlight.nei.hash_grid import HashGrid
-from arlight.nei.normals import NormalSettings, estimate_normals, fit_planes, neighbour_lists
+from arlight.nei.normals import NormalSettings, estimate_normals
 from arlight.nei.push_pull import push_pull
 from arlight.nei.splatting import splat
 
@@ -27,32 +27,60 @@ def angle_deg(a, b):
     return np.degrees(np.arccos(np.clip(np.abs(np.sum(a * b, 1)), 0, 1)))
 
 
-@pytest.mark.parametrize("thickness, tolerance", [(0.0, 1e-9), (0.01, 1e-4)])
-def test_fit_planes_matches_pca_on_thin_neighbourhoods(rng, thickness, tolerance):
-    """Exact on planar points; close to PCA's smallest-variance direction on thin ones (the
-    normal equations regress along one axis, PCA orthogonally: they part as the noise grows)."""
-    points = rng.normal(size=(200, 10, 3)) * [1.0, 0.6, thickness]
-    rotation = np.linalg.qr(rng.normal(size=(3, 3)))[0]
-    points = points @ rotation.T
-    normals, centroids, valid = fit_planes(points, np.ones((200, 10), bool), 1e-3)
-    for n, p in zip(normals, points):
-        eigenvalues, eigenvectors = np.linalg.eigh(np.cov((p - p.mean(0)).T))
-        assert abs(np.dot(n, eigenvectors[:, 0])) > 1 - tolerance
-    assert valid.all()
-    np.testing.assert_allclose(centroids, points.mean(axis=1), atol=1e-12)
+def brute_force_normal(points, mask):
+    """The thesis's fit written out: normal equations for n_z = 1, n_y = 1 and n_x = 1 solved by
+    NumPy, keeping the case with the largest determinant."""
+    p = points[mask] - points[mask].mean(0)
+    best, normal = -1.0, None
+    for axis in range(3):
+        others = [a for a in range(3) if a != axis]
+        matrix = p[:, others].T @ p[:, others]
+        det = np.linalg.det(matrix)
+        if det > best:
+            solution = np.linalg.solve(matrix, -p[:, others].T @ p[:, axis])
+            n = np.ones(3)
+            n[others] = solution
+            best, normal = det, n / np.linalg.norm(n)
+    return normal
 
 
-def test_two_samples_span_no_plane(rng):
-    points = rng.normal(size=(200, 10, 3))
-    _, _, two = fit_planes(points[:, :2], np.ones((200, 2), bool), 1e-3)
-    assert not two.any()  # two samples span no plane
+def test_kernel_matches_a_brute_force_fit(rng):
+    samples = np.column_stack([rng.uniform(0, 159, 800), rng.uniform(0, 119, 800),
+                               2.0 + 0.3 * np.sin(rng.uniform(0, 6, 800)) + 0.02 * rng.standard_normal(800)])
+    settings = NormalSettings(radius=9.0, k=1000, max_depth_gap=0.25)
+    result = estimate_normals(CAMERA, samples, settings)
+    rays = CAMERA.unproject(samples[:, :2])
+    points = rays / rays[:, 2:3] * samples[:, 2:3]
+    for i in range(0, 800, 23):
+        near = (np.linalg.norm(samples[:, :2] - samples[i, :2], axis=1) <= 9.0) & \
+            (np.abs(samples[:, 2] - samples[i, 2]) <= 0.25)
+        assert result.neighbours[i] == near.sum()
+        if near.sum() >= 3 and result.valid[i]:
+            assert abs(np.dot(result.normals[i], brute_force_normal(points, near))) > 0.9999
+
+
+def test_planar_samples_give_exact_normals(rng):
+    normal = np.array([0.2, -0.5, -0.84])
+    normal /= np.linalg.norm(normal)
+    samples, _ = plane_samples(rng, normal, np.array([0.0, 0.0, 2.5]), 2000)
+    result = estimate_normals(CAMERA, samples, NormalSettings(radius=8))
+    assert result.valid.mean() > 0.95
+    assert np.percentile(angle_deg(result.normals[result.valid], normal[None]), 99) < 0.05
+
+
+def test_isolated_samples_get_no_normal():
+    samples = np.array([[10, 10, 2.0], [60, 60, 2.0], [61, 60, 2.0], [150, 110, 2.0]], np.float32)
+    result = estimate_normals(CAMERA, samples, NormalSettings(radius=5))
+    assert not result.valid.any() and np.isnan(result.normals).all()
+    np.testing.assert_array_equal(result.neighbours, [1, 2, 2, 1])
+    np.testing.assert_array_equal(result.depth, samples[:, 2])  # unrefined
 
 
 def test_sparse_plane_normals_and_refined_depth(rng):
     normal = np.array([0.3, -0.8, -0.5])
     normal /= np.linalg.norm(normal)
     samples, true_depth = plane_samples(rng, normal, np.array([0.0, 0.4, 2.0]), 3000, noise=0.004)
-    result = estimate_normals(CAMERA, samples, NormalSettings(radius=7, k=16))
+    result = estimate_normals(CAMERA, samples, NormalSettings(radius=7))
     assert result.valid.mean() > 0.8  # a steep plane: the 0.1 m depth gate thins some neighbourhoods
     assert np.median(angle_deg(result.normals[result.valid], normal[None])) < 2.0
     assert np.all(np.sum(result.normals[result.valid] * [0, 0, 1], 1) < 0)  # facing the camera
@@ -66,18 +94,8 @@ def test_depth_discontinuities_are_not_bridged(rng):
     far, _ = plane_samples(rng, np.array([0, 0, -1.0]), np.array([0, 0, 1.6]), 1500)
     left = near[:, 0] < 80
     samples = np.concatenate([near[left], far[~(far[:, 0] < 80)]])
-    result = estimate_normals(CAMERA, samples, NormalSettings(radius=7, k=16))
+    result = estimate_normals(CAMERA, samples, NormalSettings(radius=7))
     assert np.percentile(angle_deg(result.normals[result.valid], np.array([[0, 0, 1.0]])), 99) < 1.0
-
-
-def test_neighbour_lists_are_the_nearest_within_the_radius(rng):
-    xy = rng.uniform(0, 50, (400, 2))
-    settings = NormalSettings(radius=5.0, k=6)
-    lists, present = neighbour_lists(xy, settings)
-    for i in range(0, 400, 37):
-        d = np.linalg.norm(xy - xy[i], axis=1)
-        expected = [j for j in np.argsort(d, kind="stable") if d[j] <= 5.0][:6]
-        assert sorted(lists[i][present[i]].tolist()) == sorted(expected)
 
 
 def test_hash_grid_replacement_keeps_each_sample_with_equal_probability():

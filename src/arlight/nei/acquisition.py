@@ -18,11 +18,11 @@ from arlight.core.pose import transform_directions, transform_points
 from arlight.core.timing import StepTimer
 from arlight.nei.compensation import ColourCompensator, CompensationSettings, FrameCompensation, apply_transform
 from arlight.nei.hash_grid import HashGrid
-from arlight.nei.normals import NormalSettings, estimate_normals, neighbour_lists
+from arlight.nei.normals import NormalSettings, bin_samples, fit_normals
 from arlight.nei.splatting import SplatBuffer, splat
 
-SPARSE_NORMALS = NormalSettings(radius=10.0, k=30)
-DENSE_NORMALS = NormalSettings(radius=4.5, k=16)
+SPARSE_NORMALS = NormalSettings(radius=10.0, k=64)
+DENSE_NORMALS = NormalSettings(radius=4.5, k=64)
 
 
 @dataclass(frozen=True)
@@ -123,9 +123,9 @@ class AcquisitionPipeline:
         if len(samples) < 3:
             return
         with t.step("nearest_neighbours"):
-            lists, present = neighbour_lists(samples[:, :2], normal_settings)
+            bins = bin_samples(camera, samples, normal_settings)
         with t.step("normal_estimation"):
-            normals = estimate_normals(camera, samples, normal_settings, (lists, present))
+            normals = fit_normals(bins, normal_settings)
         with t.step("add_samples"):
             good = normals.valid
             rays = camera.unproject(samples[good, :2])

@@ -1,12 +1,18 @@
 """Normal estimation from sparse or dense depth (thesis section 7.3, figures 7.4 and 7.5).
 
-Every depth sample spans a disk of ``radius`` pixels; a sample's neighbourhood is the list of up
-to ``k`` samples whose disks cover it, nearest first (found with a k-d tree). Samples farther than ``max_depth_gap`` (0.1 m) in depth from
-the nearest sample are discarded. The plane through the neighbourhood's mean is fitted by the
-normal equations for the three cases n_z = 1, n_y = 1, n_x = 1, solved by Cramer's rule, keeping
-the case with the largest determinant; fewer than three samples or a determinant that is small
-against the spread give no normal. The view ray through the sample's pixel meets the plane at
-the refined depth. Dense depth is the special case of one sample per pixel.
+Every depth sample spans a disk of ``radius`` pixels; a sample's neighbourhood is the set of up
+to ``k`` samples whose disks cover it. Samples farther than ``max_depth_gap`` (0.1 m) in depth
+from the sample itself (its own nearest sample) are discarded. The plane through the
+neighbourhood's mean is fitted by the normal equations for the three cases n_z = 1, n_y = 1,
+n_x = 1, solved by Cramer's rule, keeping the case with the largest determinant; fewer than three
+samples or a determinant that is small against the spread give no normal. The view ray through
+the sample's pixel meets the plane at the refined depth. Dense depth is the special case of one
+sample per pixel.
+
+The thesis rasterises the disks into per-pixel lists on the GPU. Here the samples are binned on
+the host into a grid of cells one radius wide (:func:`bin_samples`, the "nearest neighbours"
+step), and one Dr.Jit kernel (:func:`fit_normals`) visits each sample's 3x3 cells, accumulates
+the moments of the samples within the radius and solves for the plane.
 """
 
 from __future__ import annotations
@@ -14,19 +20,20 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
+from arlight.core.backend import mitsuba
 from arlight.core.cameras import PinholeCamera
 
 
 @dataclass(frozen=True)
 class NormalSettings:
     """radius: disk radius in pixels (device specific: sparse Tango-like depth at 320x240 wants
-    about 10 with k = 30; dense depth sampled every 2nd pixel about 4.5 with k = 16); k: list length; max_depth_gap: metres; min_condition: the
-    smallest accepted determinant relative to the cube of the neighbourhood's spread."""
+    about 10, dense depth sampled every 2nd pixel about 4.5); k: the most samples a neighbourhood
+    takes (in the order of the cells visited); max_depth_gap: metres; min_condition: the smallest
+    accepted determinant relative to the square of the neighbourhood's spread."""
 
-    radius: float = 6.0
-    k: int = 16
+    radius: float = 10.0
+    k: int = 64
     max_depth_gap: float = 0.1
     min_condition: float = 1e-3
 
@@ -43,79 +50,126 @@ class NormalResult:
     valid: np.ndarray
 
 
-def neighbour_lists(positions: np.ndarray, settings: NormalSettings) -> tuple[np.ndarray, np.ndarray]:
-    """Per sample, the ids of up to k samples whose disks of ``radius`` pixels cover it, nearest
-    first: ((N, k) int, (N, k) bool present). positions: (N, 2) image coordinates.
+@dataclass
+class SampleBins:
+    """Samples sorted by grid cell, as device arrays: image positions, camera-space points and
+    depths; ``starts`` (cells + 1) the first sorted index of each cell; ``order`` (N,) the sorted
+    position of each input sample; grid size in cells."""
 
-    The disks' overlap lists are found with SciPy's k-d tree (a k-nearest query bounded by the
-    radius), which gives the same neighbourhoods as rasterising the disks, sorted by distance.
-    """
-    positions = np.asarray(positions, np.float64)
-    tree = cKDTree(positions)
-    k = min(settings.k, len(positions))
-    _, ids = tree.query(positions, k=k, distance_upper_bound=settings.radius, workers=-1)
-    ids = np.asarray(ids).reshape(len(positions), k)
-    present = ids < len(positions)
-    if k < settings.k:
-        pad = settings.k - k
-        ids = np.pad(ids, ((0, 0), (0, pad)), constant_values=len(positions))
-        present = np.pad(present, ((0, 0), (0, pad)))
-    return np.where(present, ids, 0), present
+    xy: object
+    points: object
+    depth: object
+    starts: object
+    order: np.ndarray
+    grid: tuple[int, int]
+    count: int
 
 
-def fit_planes(points: np.ndarray, mask: np.ndarray, min_condition: float) -> tuple[np.ndarray, np.ndarray,
-                                                                                    np.ndarray]:
-    """Planes through masked neighbourhoods. points: (N, k, 3); mask: (N, k) bool.
+def _bucket(n: int) -> int:
+    """Lane count rounded up to a power of two, so that kernels are reused across frames
+    (a kernel traced for one size would otherwise be compiled again for the next)."""
+    return int(2 ** np.ceil(np.log2(max(n, 1024))))
 
-    Returns (unit normals (N, 3), centroids (N, 3), valid (N,)).
-    """
-    count = mask.sum(axis=1)
-    weights = mask.astype(np.float64)
-    safe = np.maximum(count, 1)[:, None]
-    centroid = (points * weights[..., None]).sum(axis=1) / safe
-    d = (points - centroid[:, None, :]) * weights[..., None]
-    x, y, z = d[..., 0], d[..., 1], d[..., 2]
-    xx, xy, xz = (x * x).sum(1), (x * y).sum(1), (x * z).sum(1)
-    yy, yz, zz = (y * y).sum(1), (y * z).sum(1), (z * z).sum(1)
-    det_x, det_y, det_z = yy * zz - yz * yz, xx * zz - xz * xz, xx * yy - xy * xy
-    normal_x = np.stack([det_x, xz * yz - xy * zz, xy * yz - xz * yy], axis=1)  # n_x = 1 (Cramer)
-    normal_y = np.stack([xz * yz - xy * zz, det_y, xy * xz - yz * xx], axis=1)  # n_y = 1
-    normal_z = np.stack([xy * yz - xz * yy, xy * xz - yz * xx, det_z], axis=1)  # n_z = 1
-    dets = np.stack([det_x, det_y, det_z], axis=1)
-    best = np.argmax(dets, axis=1)
-    normal = np.choose(best[:, None], [normal_x, normal_y, normal_z])
-    largest = dets[np.arange(len(dets)), best]
-    spread = (xx + yy + zz) / 2
+
+def bin_samples(camera: PinholeCamera, samples: np.ndarray, settings: NormalSettings) -> SampleBins:
+    """Back-project samples (N, 3) rows (x pixel, y pixel, depth metres) and sort them into cells."""
+    mi = mitsuba()
+    samples = np.asarray(samples, np.float32)
+    xy, depth = samples[:, :2], samples[:, 2]
+    rays = camera.unproject(xy.astype(np.float64))
+    points = (rays / rays[:, 2:3] * depth[:, None]).astype(np.float32)
+    width = int(np.ceil(camera.width / settings.radius)) + 1
+    height = int(np.ceil(camera.height / settings.radius)) + 1
+    cell = (np.clip((xy[:, 1] / settings.radius).astype(np.int64), 0, height - 1) * width
+            + np.clip((xy[:, 0] / settings.radius).astype(np.int64), 0, width - 1))
+    order = np.argsort(cell, kind="stable")
+    starts = np.searchsorted(cell[order], np.arange(width * height + 1)).astype(np.uint32)
+    return SampleBins(mi.Point2f(*xy[order].T), mi.Point3f(*points[order].T), mi.Float(depth[order]),
+                      mi.UInt32(starts), order, (width, height), len(samples))
+
+
+def _plane_kernel(xy, points, depth, starts, lane, width: int, height: int, radius: float, gap: float, k: float,
+                  min_condition: float):
+    """The device part of :func:`fit_normals`: (normal, valid, count, refined depth) per lane."""
+    mi = mitsuba()
+    import drjit as dr
+
+    own_xy = dr.gather(mi.Point2f, xy, lane)
+    own = dr.gather(mi.Point3f, points, lane)
+    own_depth = dr.gather(mi.Float, depth, lane)
+    cell_x = mi.Int32(dr.clip(dr.floor(own_xy.x / radius), 0, width - 1))
+    cell_y = mi.Int32(dr.clip(dr.floor(own_xy.y / radius), 0, height - 1))
+    moments = [dr.zeros(mi.Float, dr.width(lane)) for _ in range(10)]  # count, sum d, sum d d^T; d = q - own
+
+    def body(j, end, count, x, y, z, xx, xy_, xz, yy, yz, zz):
+        near = (dr.squared_norm(dr.gather(mi.Point2f, xy, j) - own_xy) <= radius * radius) & \
+            (dr.abs(dr.gather(mi.Float, depth, j) - own_depth) <= gap) & (count < k)
+        w = dr.select(near, 1.0, 0.0)
+        d = dr.gather(mi.Point3f, points, j) - own
+        return (j + 1, end, count + w, x + w * d.x, y + w * d.y, z + w * d.z, xx + w * d.x * d.x,
+                xy_ + w * d.x * d.y, xz + w * d.x * d.z, yy + w * d.y * d.y, yz + w * d.y * d.z, zz + w * d.z * d.z)
+
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            qx, qy = cell_x + dx, cell_y + dy
+            inside = (qx >= 0) & (qx < width) & (qy >= 0) & (qy < height)
+            cell = mi.UInt32(dr.select(inside, qy * width + qx, 0))
+            begin = dr.gather(mi.UInt32, starts, cell, inside)
+            finish = dr.select(inside, dr.gather(mi.UInt32, starts, cell + 1, inside), begin)
+            state = dr.while_loop((begin, finish, *moments), lambda j, end, *rest: j < end, body)
+            moments = list(state[2:])
+    count, sx, sy, sz, sxx, sxy, sxz, syy, syz, szz = moments
+    inverse = dr.rcp(dr.maximum(count, 1.0))
+    mx, my, mz = sx * inverse, sy * inverse, sz * inverse
+    cxx, cxy, cxz = sxx - count * mx * mx, sxy - count * mx * my, sxz - count * mx * mz
+    cyy, cyz, czz = syy - count * my * my, syz - count * my * mz, szz - count * mz * mz
+    det_x, det_y, det_z = cyy * czz - cyz * cyz, cxx * czz - cxz * cxz, cxx * cyy - cxy * cxy
+    normal_x = mi.Vector3f(det_x, cxz * cyz - cxy * czz, cxy * cyz - cxz * cyy)  # n_x = 1 (Cramer), times det_x
+    normal_y = mi.Vector3f(cxz * cyz - cxy * czz, det_y, cxy * cxz - cyz * cxx)  # n_y = 1
+    normal_z = mi.Vector3f(cxy * cyz - cxz * cyy, cxy * cxz - cyz * cxx, det_z)  # n_z = 1
+    use_x = (det_x >= det_y) & (det_x >= det_z)
+    use_y = ~use_x & (det_y >= det_z)
+    normal = dr.normalize(dr.select(use_x, normal_x, dr.select(use_y, normal_y, normal_z)))
+    largest = dr.maximum(det_x, dr.maximum(det_y, det_z))
+    spread = (cxx + cyy + czz) * 0.5
     valid = (count >= 3) & (largest > min_condition * spread * spread) & (largest > 0)
-    length = np.linalg.norm(normal, axis=1, keepdims=True)
-    return normal / np.where(length > 0, length, 1.0), centroid, valid
+    ray = mi.Vector3f(own.x / own.z, own.y / own.z, 1.0)  # the view ray, z = 1
+    normal = dr.select(dr.dot(normal, ray) > 0, -normal, normal)
+    # refine: the ray t * ray meets the plane through the centroid c = own + mean d at t = n.c / n.ray
+    denominator = dr.dot(normal, ray)
+    refined = dr.select(dr.abs(denominator) > 1e-6,
+                        dr.dot(normal, own + mi.Vector3f(mx, my, mz)) / denominator, own_depth)
+    refined = dr.select(valid & (dr.abs(refined - own_depth) <= gap), refined, own_depth)
+    return normal, valid, count, refined
 
 
-def estimate_normals(camera: PinholeCamera, samples: np.ndarray, settings: NormalSettings = NormalSettings(),
-                     neighbours: tuple[np.ndarray, np.ndarray] | None = None) -> NormalResult:
-    """Normals and refined depth at depth samples (N, 3) rows (x pixel, y pixel, depth metres).
+def fit_normals(bins: SampleBins, settings: NormalSettings) -> NormalResult:
+    """Fit a plane per sample on the device (see the module docstring); results in input order.
 
-    neighbours: precomputed :func:`neighbour_lists` (to time the two stages apart), else computed here.
+    Most of the time at a few thousand samples is Python tracing the kernel (about 2 ms);
+    ``dr.freeze`` would replay it, but it re-records on every frame here (the gathered arrays
+    change size), so it is not used.
     """
-    samples = np.asarray(samples, np.float64)
-    depth = samples[:, 2]
-    rays = camera.unproject(samples[:, :2])
-    rays = rays / rays[:, 2:3]  # z = 1
-    points = rays * depth[:, None]
-    if neighbours is None:
-        neighbours = neighbour_lists(samples[:, :2], settings)
-    lists, present = neighbours
-    present = present.copy()
-    reference = depth[lists[:, 0]]  # the nearest listed sample (the centre itself when present)
-    present &= np.abs(depth[lists] - reference[:, None]) <= settings.max_depth_gap
-    normals, centroid, valid = fit_planes(points[lists], present, settings.min_condition)
-    facing = np.sum(normals * rays, axis=1) > 0
-    normals[facing] *= -1.0
-    # refine: the ray t * ray (z = t) meets the plane n . (p - c) = 0 at t = n . c / n . ray
-    denominator = np.sum(normals * rays, axis=1)
-    refined = np.where(np.abs(denominator) > 1e-6, np.sum(normals * centroid, axis=1) / np.where(
-        np.abs(denominator) > 1e-6, denominator, 1.0), depth)
-    plausible = valid & (np.abs(refined - depth) <= settings.max_depth_gap)
-    normals[~valid] = np.nan
-    return NormalResult(normals.astype(np.float32), np.where(plausible, refined, depth).astype(np.float32),
-                        present.sum(axis=1).astype(np.int32), valid)
+    mi = mitsuba()
+    import drjit as dr
+
+    n = bins.count
+    width, height = bins.grid
+    lane = mi.UInt32(np.minimum(np.arange(_bucket(n), dtype=np.uint32), n - 1))
+    normal, valid, count, refined = _plane_kernel(
+        bins.xy, bins.points, bins.depth, bins.starts, lane, width, height, float(settings.radius),
+        float(settings.max_depth_gap), float(settings.k), float(settings.min_condition))
+    dr.eval(normal, valid, count, refined)
+    unsort = np.empty(n, np.int64)
+    unsort[bins.order] = np.arange(n)
+    valid_np = np.asarray(valid)[:n][unsort]
+    normals = np.asarray(normal).T[:n][unsort].astype(np.float32)
+    normals[~valid_np] = np.nan
+    return NormalResult(normals, np.asarray(refined)[:n][unsort].astype(np.float32),
+                        np.asarray(count)[:n][unsort].astype(np.int32), valid_np)
+
+
+def estimate_normals(camera: PinholeCamera, samples: np.ndarray, settings: NormalSettings = NormalSettings()
+                     ) -> NormalResult:
+    """Normals and refined depth at depth samples (N, 3) rows (x pixel, y pixel, depth metres)."""
+    return fit_normals(bin_samples(camera, samples, settings), settings)
