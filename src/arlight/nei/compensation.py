@@ -1,7 +1,7 @@
 """Colour compensation estimation (thesis section 7.2): the transform C_t that maps the current
 frame's linearised colours into the reference space of frame 0.
 
-Weights (eq. 7.1): w_i = (1 - min(1, d_hs(u_i, r_i)))^beta, beta = 2 for the approximation A_t
+Weights (eq. 7.1): w_i = (1 - min(1, d_hs(C_{t-1} u_i, r_i)))^beta (see :mod:`pair_selection`), beta = 2 for the approximation A_t
 and 8 for C_t. A_t = diag(sum r w / sum u w) per channel. C_t (eq. 7.4) =
 ((U W^2 U^T + gamma I)^-1 (U W^2 R^T + gamma A_t))^T with gamma = 5e-2. C_0 = I. With fewer than
 2,000 pairs a frame uses A_t and is marked approximated (it adds no environment samples); a
