@@ -3,12 +3,15 @@ of real frames reprojected through depth and pose."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
+import cv2
 import numpy as np
 
 from arlight.capture.frame import Frame
 from arlight.core.colour import gamma_to_linear, luminance
-from arlight.core.pose import invert, transform_points
 from arlight.core.cameras import backproject_depth
+from arlight.core.pose import invert, transform_points
 
 
 def relative_transform_error(estimate: np.ndarray, truth: np.ndarray, colours: np.ndarray) -> float:
@@ -19,14 +22,19 @@ def relative_transform_error(estimate: np.ndarray, truth: np.ndarray, colours: n
 
 
 def reprojected_log_ratio(first: Frame, second: Frame, transform_first: np.ndarray, transform_second: np.ndarray,
-                          gamma: float = 2.2, stride: int = 4) -> float:
+                          gamma: float = 2.2, stride: int = 4, blur_px: float = 4.0) -> float:
     """Mean |log(Y_1 / Y_2)| of luminance over pixels of ``second`` seen in ``first``.
 
     Each frame's linearised colours are mapped by its transform (identity for raw frames).
     Pixels of ``second`` are lifted with its depth, projected into ``first`` and compared with
     the nearest pixel there; dark or saturated pixels and pixels whose depth disagrees with
-    ``first``'s (occlusion) by more than 5 % are left out. NaN if no pixel overlaps.
+    ``first``'s (occlusion) by more than 5 % are left out. Both images are first blurred by a
+    Gaussian of ``blur_px`` pixels, so that the few pixels of colour-depth misregistration of a
+    real RGB-D camera weigh less than its exposure and white balance. NaN if no pixel overlaps.
     """
+    if blur_px > 0:
+        first = replace(first, colour_ldr=cv2.GaussianBlur(first.colour_ldr, (0, 0), blur_px))
+        second = replace(second, colour_ldr=cv2.GaussianBlur(second.colour_ldr, (0, 0), blur_px))
     camera = second.camera
     points = backproject_depth(camera, second.depth)[::stride, ::stride].reshape(-1, 3)
     colours = second.colour_ldr[::stride, ::stride].reshape(-1, 3)
