@@ -1,0 +1,97 @@
+"""Virtual area lights from the direct atlas (thesis 5.2.3, figure 5.8).
+
+Importance samples of the direct atlas's intensity (2D inverse CDF at Hammersley points, so
+that a static atlas gives the same samples every frame) are clustered by k-means with a
+normal-weighted distance |p - c|^2 + lambda (1 - n . n_c), warm-started from the previous
+frame's centres for temporal coherence. Every direct texel is then assigned to its nearest
+centre and each cluster integrates to a VAL: intensity I = sum L dA, area A = sum dA, normal
+= normalised sum N dA, at the cluster's centre.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from arlight.core.colour import luminance
+from arlight.core.sampling import ImageDistribution, hammersley
+from arlight.dnfi.atlas import RadianceAtlas
+from arlight.dnfi.light_model import LightModel
+
+
+@dataclass(frozen=True)
+class ValSettings:
+    """clusters: M (8 to 64 in the thesis); samples: importance samples; iterations: k-means
+    rounds; normal_weight: lambda in m^2 (how far two samples may be apart before a normal
+    difference of 90 degrees matters as much)."""
+
+    clusters: int = 16
+    samples: int = 4096
+    iterations: int = 20
+    normal_weight: float = 0.25**2
+
+
+def _features(positions: np.ndarray, normals: np.ndarray, normal_weight: float) -> np.ndarray:
+    """(N, 6) features whose squared distance is |dp|^2 + (lambda / 2) |dn|^2, which for unit
+    normals equals the thesis's normal-weighted |dp|^2 + lambda (1 - n . n_c)."""
+    return np.concatenate([positions, np.sqrt(normal_weight / 2.0) * normals], axis=1)
+
+
+def kmeans(features: np.ndarray, start: np.ndarray, iterations: int) -> np.ndarray:
+    """Lloyd's iterations from ``start`` centres (M, D); empty clusters keep their centre."""
+    centres = start.copy()
+    for _ in range(iterations):
+        _, label = cKDTree(centres).query(features, workers=-1)
+        sums = np.zeros_like(centres)
+        np.add.at(sums, label, features)
+        counts = np.bincount(label, minlength=len(centres))
+        filled = counts > 0
+        centres[filled] = sums[filled] / counts[filled, None]
+    return centres
+
+
+def initial_centres(features: np.ndarray, count: int, seed: int = 0) -> np.ndarray:
+    """k-means++ seeding (deterministic by seed)."""
+    rng = np.random.default_rng(seed)
+    centres = [features[rng.integers(len(features))]]
+    distance = np.sum((features - centres[0]) ** 2, axis=1)
+    for _ in range(1, count):
+        probabilities = distance / distance.sum() if distance.sum() > 0 else None
+        centres.append(features[rng.choice(len(features), p=probabilities)])
+        distance = np.minimum(distance, np.sum((features - centres[-1]) ** 2, axis=1))
+    return np.stack(centres)
+
+
+def extract_vals(atlas: RadianceAtlas, direct: np.ndarray, settings: ValSettings = ValSettings(),
+                 previous: np.ndarray | None = None) -> tuple[LightModel, np.ndarray]:
+    """VALs of the direct radiance (R, R, 3); returns the model (no SH yet) and the centres in
+    feature space (M, 6), to pass as ``previous`` next frame."""
+    intensity = atlas.intensity(direct)
+    weight = luminance(intensity) * atlas.valid
+    if weight.sum() <= 0:
+        return LightModel(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)), np.zeros((0, 6))
+    size = weight.shape
+    points = ImageDistribution(weight).sample(hammersley(settings.samples))
+    rows = np.clip(points[:, 1].astype(int), 0, size[0] - 1)
+    columns = np.clip(points[:, 0].astype(int), 0, size[1] - 1)
+    sample_features = _features(atlas.position[rows, columns], atlas.normal[rows, columns], settings.normal_weight)
+    clusters = min(settings.clusters, len(np.unique(rows * size[1] + columns)))
+    start = previous if previous is not None and len(previous) == clusters else \
+        initial_centres(sample_features, clusters)
+    centres = kmeans(sample_features, start, settings.iterations)
+    lit = weight > 0
+    texel_features = _features(atlas.position[lit], atlas.normal[lit], settings.normal_weight)
+    _, label = cKDTree(centres).query(texel_features, workers=-1)
+    area = atlas.area[lit].astype(np.float64)
+    m = len(centres)
+    total_intensity = np.zeros((m, 3))
+    np.add.at(total_intensity, label, intensity[lit])
+    total_area = np.bincount(label, weights=area, minlength=m)
+    normal = np.zeros((m, 3))
+    np.add.at(normal, label, atlas.normal[lit] * area[:, None])
+    used = total_area > 0
+    normal = normal[used] / np.maximum(np.linalg.norm(normal[used], axis=1, keepdims=True), 1e-12)
+    model = LightModel(centres[used, :3], normal, total_intensity[used], total_area[used])
+    return model, centres
