@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from arlight.core.cameras import PinholeCamera, pixel_grid
+from arlight.core.cameras import PinholeCamera, camera_rays, pixel_grid
 from arlight.core.pose import look_at
 from arlight.world import render_cache
 from arlight.world.fisheye_rig import fisheye_camera
-from arlight.world.renderer import RealityRenderer, RenderSettings, camera_rays
+from arlight.world.renderer import RealityRenderer, RenderSettings
 
 from world_fixtures import BASE, ROOM, box_room
 

@@ -205,6 +205,24 @@ class ScaramuzzaCamera:
 Camera = PinholeCamera | EquidistantFisheyeCamera | ScaramuzzaCamera
 
 
+def camera_rays(camera: Camera, world_from_camera: np.ndarray, pixels: np.ndarray) -> tuple[np.ndarray, np.ndarray,
+                                                                                            np.ndarray]:
+    """World-space rays through image coordinates ``pixels`` (N, 2).
+
+    Returns origins (N, 3), unit directions (N, 3) float64 and valid (N,) bool (inside the
+    imaged field: a fisheye's image circle).
+    """
+    directions = camera.unproject(pixels)
+    if isinstance(camera, PinholeCamera):
+        valid = np.ones(len(pixels), bool)
+    else:
+        theta = np.arccos(np.clip(directions[:, 2], -1.0, 1.0))
+        valid = theta <= camera.max_theta
+    world = directions @ np.asarray(world_from_camera)[:3, :3].T
+    origins = np.broadcast_to(np.asarray(world_from_camera)[:3, 3], world.shape)
+    return origins, world, valid
+
+
 def pixel_grid(width: int, height: int) -> np.ndarray:
     """Centres of all pixels, row-major: ``(H * W, 2)`` float64 of (x, y)."""
     xs, ys = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))

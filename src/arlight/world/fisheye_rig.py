@@ -20,7 +20,7 @@ from arlight.core.cameras import EquidistantFisheyeCamera, ScaramuzzaCamera
 from arlight.core.image_io import write_image
 from arlight.core.pose import invert, look_at, transform_points
 from arlight.world.mitsuba_scene import LightOverride
-from arlight.world.renderer import RealityRenderer, RenderSettings, camera_rays
+from arlight.world.renderer import RealityRenderer, RenderSettings
 from arlight.world.scene import Scene
 
 Lens = Literal["equidistant", "scaramuzza"]
@@ -124,5 +124,3 @@ def simulate_fisheye_rig(scene: Scene, base_dir: Path, out: Path, frames: int = 
             on_frame()
     return out / "rig.json"
 
-
-__all__ = ["DynamicLight", "camera_rays", "coverage", "fisheye_camera", "rig_poses", "simulate_fisheye_rig"]

@@ -70,6 +70,28 @@ def box_matrix(center, size, rotate_y_deg) -> np.ndarray:
     return matrix
 
 
+def wall_piece_matrices(wall: Shape, windows: list[Emitter]) -> list[np.ndarray]:
+    """to_world matrices of the rectangles that remain of ``wall`` once its ``windows`` are cut
+    out (each opening leaves up to four pieces around it)."""
+    frame = plane_frame(wall.normal, wall.up)
+    half = np.asarray(wall.size) / 2
+    pieces = [(-half[0], half[0], -half[1], half[1])]  # (x0, x1, y0, y1) in the wall's frame
+    for window in windows:
+        offset = frame.T @ (np.asarray(window.center) - np.asarray(wall.center))
+        wx0, wx1 = offset[0] - window.size[0] / 2, offset[0] + window.size[0] / 2
+        wy0, wy1 = offset[1] - window.size[1] / 2, offset[1] + window.size[1] / 2
+        cut = []
+        for x0, x1, y0, y1 in pieces:
+            if wx1 <= x0 or wx0 >= x1 or wy1 <= y0 or wy0 >= y1:
+                cut.append((x0, x1, y0, y1))
+                continue
+            cut += [(x0, x1, y0, max(y0, wy0)), (x0, x1, min(y1, wy1), y1),
+                    (x0, max(x0, wx0), max(y0, wy0), min(y1, wy1)), (min(x1, wx1), x1, max(y0, wy0), min(y1, wy1))]
+        pieces = [p for p in cut if p[1] - p[0] > 1e-6 and p[3] - p[2] > 1e-6]
+    return [rectangle_matrix(np.asarray(wall.center) + frame @ [(x0 + x1) / 2, (y0 + y1) / 2, 0.0],
+                             (x1 - x0, y1 - y0), wall.normal, wall.up) for x0, x1, y0, y1 in pieces]
+
+
 def resolve_path(spec: str, base_dir: Path) -> Path | None:
     """``shared:REL`` -> the shared data item (None if absent); a relative path -> under ``base_dir``."""
     if spec.startswith("shared:"):
@@ -146,29 +168,10 @@ class MitsubaSceneBuilder:
         return placed.to_mitsuba(shape.name, mi.load_dict(bsdf))
 
     def _wall_pieces(self, wall: Shape, windows: list[Emitter]) -> list[dict]:
-        """The wall rectangle minus its window openings (each opening leaves four pieces)."""
+        """The wall rectangle minus its window openings, as Mitsuba rectangles."""
         mi = mitsuba()
-        frame = plane_frame(wall.normal, wall.up)
-        half = np.asarray(wall.size) / 2
-        pieces = [(-half[0], half[0], -half[1], half[1])]  # (x0, x1, y0, y1) in the wall's frame
-        for window in windows:
-            offset = frame.T @ (np.asarray(window.center) - np.asarray(wall.center))
-            wx0, wx1 = offset[0] - window.size[0] / 2, offset[0] + window.size[0] / 2
-            wy0, wy1 = offset[1] - window.size[1] / 2, offset[1] + window.size[1] / 2
-            cut = []
-            for x0, x1, y0, y1 in pieces:
-                if wx1 <= x0 or wx0 >= x1 or wy1 <= y0 or wy0 >= y1:
-                    cut.append((x0, x1, y0, y1))
-                    continue
-                cut += [(x0, x1, y0, max(y0, wy0)), (x0, x1, min(y1, wy1), y1),
-                        (x0, max(x0, wx0), max(y0, wy0), min(y1, wy1)), (min(x1, wx1), x1, max(y0, wy0), min(y1, wy1))]
-            pieces = [p for p in cut if p[1] - p[0] > 1e-6 and p[3] - p[2] > 1e-6]
-        out = []
-        for x0, x1, y0, y1 in pieces:
-            centre = np.asarray(wall.center) + frame @ [(x0 + x1) / 2, (y0 + y1) / 2, 0.0]
-            matrix = rectangle_matrix(centre, (x1 - x0, y1 - y0), wall.normal, wall.up)
-            out.append({"type": "rectangle", "to_world": mi.ScalarTransform4f(matrix), "bsdf": self.bsdf(wall.material)})
-        return out
+        return [{"type": "rectangle", "to_world": mi.ScalarTransform4f(matrix), "bsdf": self.bsdf(wall.material)}
+                for matrix in wall_piece_matrices(wall, windows)]
 
     # -- lights ------------------------------------------------------------------------------
     def _window_view(self, emitter: Emitter, resolution: int = 128) -> np.ndarray:

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from arlight.core.backend import mitsuba
-from arlight.core.cameras import Camera, EquidistantFisheyeCamera, PinholeCamera, ScaramuzzaCamera, pixel_grid
+from arlight.core.cameras import Camera, camera_rays, pixel_grid
 from arlight.core.pose import invert, transform_points
 from arlight.world import render_cache
 from arlight.world.mitsuba_scene import Content, LightOverride, MitsubaSceneBuilder, resolve_path
@@ -60,24 +60,6 @@ class Render:
     def relative_noise(self) -> float:
         """Mean standard error relative to the mean radiance (a single figure of remaining noise)."""
         return float(self.noise.mean() / max(self.radiance.mean(), 1e-12))
-
-
-def camera_rays(camera: Camera, world_from_camera: np.ndarray, pixels: np.ndarray) -> tuple[np.ndarray, np.ndarray,
-                                                                                            np.ndarray]:
-    """World-space rays through image coordinates ``pixels`` (N, 2).
-
-    Returns origins (N, 3), unit directions (N, 3) float64 and valid (N,) bool (inside the
-    imaged field: a fisheye's image circle).
-    """
-    directions = camera.unproject(pixels)
-    if isinstance(camera, PinholeCamera):
-        valid = np.ones(len(pixels), bool)
-    else:
-        theta = np.arccos(np.clip(directions[:, 2], -1.0, 1.0))
-        valid = theta <= camera.max_theta
-    world = directions @ np.asarray(world_from_camera)[:3, :3].T
-    origins = np.broadcast_to(np.asarray(world_from_camera)[:3, 3], world.shape)
-    return origins, world, valid
 
 
 def _mi_rays(mi, origins: np.ndarray, directions: np.ndarray):
@@ -229,6 +211,3 @@ class RealityRenderer:
             hit=hit.reshape(shape),
         )
 
-
-__all__ = ["Camera", "EquidistantFisheyeCamera", "GBuffer", "RealityRenderer", "Render", "RenderSettings",
-           "ScaramuzzaCamera", "camera_rays"]
