@@ -93,3 +93,16 @@ def test_capture_command_on_a_simulated_capture(tmp_path, monkeypatch):
     timing = json.loads((recon / "timing.json").read_text())
     assert {"update_ct", "gbuffer_splat", "normal_estimation"} <= set(timing["steps_ms"])
     assert (recon / "corrected" / "000002.exr").is_file()
+
+
+def test_dnfi_extract_command(tmp_path, monkeypatch):
+    monkeypatch.setenv("ARLIGHT_CACHE", str(tmp_path / "cache"))
+    result = runner.invoke(app, ["dnfi", "extract", "cornell", "--out", str(tmp_path / "dnfi"), "--frames", "2",
+                                 "--resolution", "32", "--spp", "2", "--atlas", "64", "--vals", "4"])
+    assert result.exit_code == 0, result.output
+    from arlight.dnfi.extraction import read_stream
+
+    models = list(read_stream(tmp_path / "dnfi" / "models.arlm"))
+    assert len(models) == 2 and models[0].count <= 4 and models[0].sh.shape == (1, 9, 3)
+    bad = runner.invoke(app, ["dnfi", "extract", str(tmp_path), "--out", str(tmp_path / "x")])
+    assert bad.exit_code == 1 and "not a TOML scene file" in bad.output

@@ -17,6 +17,7 @@ from scipy.spatial import cKDTree
 
 from arlight.core.colour import luminance
 from arlight.core.sampling import ImageDistribution, hammersley
+from arlight.core.timing import StepTimer
 from arlight.dnfi.atlas import RadianceAtlas
 from arlight.dnfi.light_model import LightModel
 
@@ -65,23 +66,34 @@ def initial_centres(features: np.ndarray, count: int, seed: int = 0) -> np.ndarr
 
 
 def extract_vals(atlas: RadianceAtlas, direct: np.ndarray, settings: ValSettings = ValSettings(),
-                 previous: np.ndarray | None = None) -> tuple[LightModel, np.ndarray]:
+                 previous: np.ndarray | None = None, timer: StepTimer | None = None) -> tuple[LightModel, np.ndarray]:
     """VALs of the direct radiance (R, R, 3); returns the model (no SH yet) and the centres in
-    feature space (M, 6), to pass as ``previous`` next frame."""
-    intensity = atlas.intensity(direct)
-    weight = luminance(intensity) * atlas.valid
-    if weight.sum() <= 0:
-        return LightModel(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)), np.zeros((0, 6))
-    size = weight.shape
-    points = ImageDistribution(weight).sample(hammersley(settings.samples))
-    rows = np.clip(points[:, 1].astype(int), 0, size[0] - 1)
-    columns = np.clip(points[:, 0].astype(int), 0, size[1] - 1)
-    sample_features = _features(atlas.position[rows, columns], atlas.normal[rows, columns], settings.normal_weight)
-    clusters = min(settings.clusters, len(np.unique(rows * size[1] + columns)))
-    start = previous if previous is not None and len(previous) == clusters else \
-        initial_centres(sample_features, clusters)
-    centres = kmeans(sample_features, start, settings.iterations)
-    lit = weight > 0
+    feature space (M, 6), to pass as ``previous`` next frame. ``timer`` gets the steps
+    ``sampling``, ``kmeans`` and ``integrate_clusters``."""
+    timer = timer or StepTimer()
+    with timer.step("sampling"):
+        intensity = atlas.intensity(direct)
+        weight = luminance(intensity) * atlas.valid
+        if weight.sum() <= 0:
+            return LightModel(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)), np.zeros((0, 6))
+        size = weight.shape
+        points = ImageDistribution(weight).sample(hammersley(settings.samples))
+        rows = np.clip(points[:, 1].astype(int), 0, size[0] - 1)
+        columns = np.clip(points[:, 0].astype(int), 0, size[1] - 1)
+        sample_features = _features(atlas.position[rows, columns], atlas.normal[rows, columns],
+                                    settings.normal_weight)
+    with timer.step("kmeans"):
+        clusters = min(settings.clusters, len(np.unique(rows * size[1] + columns)))
+        start = previous if previous is not None and len(previous) == clusters else \
+            initial_centres(sample_features, clusters)
+        centres = kmeans(sample_features, start, settings.iterations)
+    with timer.step("integrate_clusters"):
+        return _integrate(atlas, intensity, weight > 0, centres, settings), centres
+
+
+def _integrate(atlas: RadianceAtlas, intensity: np.ndarray, lit: np.ndarray, centres: np.ndarray,
+               settings: ValSettings) -> LightModel:
+    """Assign every lit texel to its nearest centre and sum intensity, area and normal per cluster."""
     texel_features = _features(atlas.position[lit], atlas.normal[lit], settings.normal_weight)
     _, label = cKDTree(centres).query(texel_features, workers=-1)
     area = atlas.area[lit].astype(np.float64)
@@ -93,5 +105,4 @@ def extract_vals(atlas: RadianceAtlas, direct: np.ndarray, settings: ValSettings
     np.add.at(normal, label, atlas.normal[lit] * area[:, None])
     used = total_area > 0
     normal = normal[used] / np.maximum(np.linalg.norm(normal[used], axis=1, keepdims=True), 1e-12)
-    model = LightModel(centres[used, :3], normal, total_intensity[used], total_area[used])
-    return model, centres
+    return LightModel(centres[used, :3], normal, total_intensity[used], total_area[used])

@@ -22,6 +22,7 @@ from arlight.core.pose import invert, look_at, transform_points
 from arlight.world.mitsuba_scene import LightOverride
 from arlight.world.renderer import RealityRenderer, RenderSettings
 from arlight.world.scene import Scene
+from arlight.world.scene_mesh import real_scene_mesh
 
 Lens = Literal["equidistant", "scaramuzza"]
 
@@ -97,14 +98,17 @@ def simulate_fisheye_rig(scene: Scene, base_dir: Path, out: Path, frames: int = 
                          dynamic: DynamicLight | None = None, on_frame: Callable[[], None] | None = None) -> Path:
     """Render HDR frames of ``cameras`` static fisheyes for ``frames`` time steps; returns ``rig.json``.
 
-    Writes ``cam{k}/NNNNNN.exr`` (linear radiance) and ``rig.json`` with every camera's
-    intrinsics and world_from_camera, the frame list and the light state per frame.
+    Writes ``cam{k}/NNNNNN.exr`` (linear radiance), ``mesh.ply`` (the room's real geometry) and
+    ``rig.json`` with every camera's model, intrinsics and world_from_camera, the mesh, the
+    virtual objects' positions, the frame list and the light state per frame (docs/scenes.md).
     """
     renderer = RealityRenderer(scene, base_dir)
     camera = fisheye_camera(resolution, lens)
     poses = rig_poses(scene, cameras)
     out.mkdir(parents=True, exist_ok=True)
-    index = {"format": "arlight-fisheye-rig", "version": 1, "scene": scene.name,
+    real_scene_mesh(scene, base_dir).to_trimesh().export(out / "mesh.ply")
+    index = {"format": "arlight-fisheye-rig", "version": 1, "scene": scene.name, "mesh": "mesh.ply",
+             "objects": [m.centre.tolist() for m in renderer.builder.virtual_meshes().values()],
              "cameras": [{"name": f"cam{k}", "model": type(camera).__name__,
                           "intrinsics": {k2: v for k2, v in asdict(camera).items() if not k2.startswith("_")},
                           "world_from_camera": pose.tolist()} for k, pose in enumerate(poses)],

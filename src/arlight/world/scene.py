@@ -198,6 +198,8 @@ def load_scene(path: str | Path) -> tuple[Scene, Path]:
         data = tomllib.loads(path.read_text())
     except FileNotFoundError as error:
         raise SceneError(f"{path}: no such scene file") from error
+    except (IsADirectoryError, UnicodeDecodeError) as error:
+        raise SceneError(f"{path}: not a TOML scene file") from error
     except tomllib.TOMLDecodeError as error:
         raise SceneError(f"{path}: not valid TOML ({error})") from error
     return parse_scene(data, str(path)), path.parent

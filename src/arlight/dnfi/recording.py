@@ -1,0 +1,60 @@
+"""Reading a fisheye-rig recording (``rig.json``: cameras, mesh, virtual objects, HDR frames),
+as ``arlight simulate --device fisheye`` writes it or a real calibrated rig would."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from arlight.core.cameras import Camera, EquidistantFisheyeCamera, PinholeCamera, ScaramuzzaCamera
+from arlight.core.image_io import read_image
+from arlight.core.mesh import TriangleMesh, load_mesh
+
+MODELS = {"EquidistantFisheyeCamera": EquidistantFisheyeCamera, "ScaramuzzaCamera": ScaramuzzaCamera,
+          "PinholeCamera": PinholeCamera}
+
+
+class RecordingError(ValueError):
+    """A rig recording is missing or malformed; the message names the file and the key."""
+
+
+@dataclass
+class RigRecording:
+    root: Path
+    cameras: list[tuple[Camera, np.ndarray]]
+    mesh: TriangleMesh
+    object_centres: np.ndarray
+    frames: list[list[Path]]
+
+    def images(self, index: int) -> list[np.ndarray]:
+        """The HDR frames (H, W, 3) of time step ``index``, one per camera."""
+        return [read_image(path)[..., :3] for path in self.frames[index]]
+
+
+def read_rig(root: str | Path) -> RigRecording:
+    root = Path(root)
+    path = root / "rig.json"
+    try:
+        data = json.loads(path.read_text())
+        cameras = []
+        for entry in data["cameras"]:
+            model = MODELS.get(entry["model"])
+            if model is None:
+                raise RecordingError(f"{path}: camera model {entry['model']!r} is not one of {sorted(MODELS)}")
+            intrinsics = {k: tuple(v) if isinstance(v, list) else v for k, v in entry["intrinsics"].items()}
+            cameras.append((model(**intrinsics), np.asarray(entry["world_from_camera"], np.float64)))
+        frames = [[root / image for image in frame["images"]] for frame in data["frames"]]
+        mesh = load_mesh(root / data["mesh"], smooth=False)
+        centres = np.asarray(data.get("objects", []), np.float64).reshape(-1, 3)
+    except FileNotFoundError as error:
+        raise RecordingError(f"{path}: no such file") from error
+    except (KeyError, TypeError, ValueError) as error:
+        if isinstance(error, RecordingError):
+            raise
+        raise RecordingError(f"{path}: malformed ({type(error).__name__}: {error})") from error
+    if not frames or any(len(f) != len(cameras) for f in frames):
+        raise RecordingError(f"{path}: every frame needs one image per camera")
+    return RigRecording(root, cameras, mesh, centres, frames)

@@ -1,0 +1,97 @@
+"""``arlight bench dnfi-server``: the server on the simulated Cornell rig (table 5.1 settings:
+atlas 1024^2, 4 cameras, 4k samples, 16 clusters, 20 iterations), its irradiance against path
+tracing, the VALs' jitter under static light, and the message size."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from rich.table import Table
+
+from arlight.core import sh
+from arlight.core.backend import mitsuba
+from arlight.core.sampling import hammersley, sample_cosine_hemisphere, to_world
+from arlight.dnfi.codec import encode
+from arlight.dnfi.recording import read_rig
+from arlight.dnfi.server import LightServer, ServerSettings
+from arlight.eval.machine import machine_info
+from arlight.world.builtin_scenes import builtin_scene
+from arlight.world.fisheye_rig import simulate_fisheye_rig
+from arlight.world.renderer import RealityRenderer, RenderSettings
+
+STEPS = ("update_atlas_geometry", "dilation", "acquire_color", "render_depth", "project_into_atlas", "combine_atlas",
+         "find_threshold", "split_atlas", "sampling", "kmeans", "integrate_clusters", "sh_projection")
+
+
+def path_traced_irradiance(renderer: RealityRenderer, points: np.ndarray, normals: np.ndarray,
+                           samples: int = 4096, seed: int = 0) -> np.ndarray:
+    """Irradiance (N, 3) at points with normals by cosine-weighted path tracing of the real scene."""
+    mi = mitsuba()
+    scene = renderer.mitsuba_scene("real")
+    integrator = mi.load_dict({"type": "path", "max_depth": 8})
+    local = sample_cosine_hemisphere(hammersley(samples))
+    out = []
+    for point, normal in zip(points, normals):
+        directions = to_world(local, np.tile(normal, (samples, 1)))
+        origins = np.tile(point + 1e-3 * normal, (samples, 1))
+        sampler = mi.load_dict({"type": "independent"})
+        sampler.seed(seed, samples)
+        value, _, _ = integrator.sample(scene, sampler, mi.Ray3f(mi.Point3f(*origins.T.astype(np.float32)),
+                                                                 mi.Vector3f(*directions.T.astype(np.float32))))
+        out.append(np.pi * np.asarray(value).T.mean(axis=0))  # E = pi * mean L under cosine sampling
+    return np.asarray(out)
+
+
+def run(out: Path, frames: int = 3, resolution: int = 512, spp: int = 32, atlas: int = 1024) -> dict:
+    """Run the benchmark; returns the figures (also written to ``out/dnfi-server.json``)."""
+    scene, base_dir = builtin_scene("cornell")
+    rig = out / "cornell-rig"
+    # static light; each time step is rendered with its own seed, so frames differ only by noise
+    simulate_fisheye_rig(scene, base_dir, rig, frames, resolution, render=RenderSettings(spp=spp))
+    recording = read_rig(rig)
+    server = LightServer(recording.mesh, recording.cameras, recording.object_centres, ServerSettings(atlas=atlas))
+    models = [server.update(recording.images(t), float(t))[0] for t in range(frames)]
+    jitter = [np.linalg.norm(b.positions - a.positions, axis=1).mean() * 1e3 for a, b in zip(models, models[1:])
+              if a.count == b.count]
+    model = models[-1]
+    centre = recording.object_centres[0]
+    normals = np.array([[0, 1.0, 0], [1, 0, 0], [-1, 0, 0], [0, 0, 1], [0, 0, -1]])
+    floor = np.array([[centre[0] + dx, 0.0, centre[2] + dz] for dx, dz in ((0.6, 0), (-0.6, 0), (0, 0.6), (0, -0.6))])
+    points = np.vstack([np.tile(centre, (len(normals), 1)), floor])
+    probe_normals = np.vstack([normals, np.tile([0, 1.0, 0], (len(floor), 1))])
+    predicted = model.irradiance(points, probe_normals) + sh.evaluate(sh.irradiance_from_radiance(model.sh[0]),
+                                                                      probe_normals)
+    truth = path_traced_irradiance(RealityRenderer(scene, base_dir), points, probe_normals)
+    relative = np.linalg.norm(predicted - truth, axis=1) / np.linalg.norm(truth, axis=1)
+    medians = server.timer.medians_ms()
+    per_update = [s for s in STEPS if s not in ("update_atlas_geometry", "render_depth")]
+    return {
+        "machine": machine_info(), "backend": machine_info()["backend"],
+        "settings": {"atlas": atlas, "cameras": len(recording.cameras), "image": resolution, "samples": 4096,
+                     "clusters": 16, "iterations": 20, "tau": 0.9, "frames": frames},
+        "steps_ms": {k: medians[k] for k in STEPS if k in medians},
+        "total_ms": float(sum(medians[k] for k in per_update if k in medians)),
+        "setup_ms": float(medians["update_atlas_geometry"] + medians["render_depth"]),
+        "irradiance_rel_error": float(np.median(relative)),
+        "irradiance_rel_error_per_probe": [float(r) for r in relative],
+        "val_jitter_mm": float(np.mean(jitter)) if jitter else None,
+        "bytes_per_model": len(encode(model)),
+        "vals": model.count,
+    }
+
+
+def table(figures: dict) -> Table:
+    t = Table(title="dnfi-server")
+    for column in ("figure", "value", "target"):
+        t.add_column(column, justify="left" if column == "figure" else "right")
+    rows = [("total_ms per update (atlas 1024^2, 4 cameras)", f"{figures['total_ms']:.0f}", "<= 47 (aim 25)"),
+            ("setup_ms (atlas geometry, depth maps; once)", f"{figures['setup_ms']:.0f}", ""),
+            ("irradiance_rel_error (median of 9 probes)", f"{figures['irradiance_rel_error']:.1%}", "<= 10 %"),
+            ("val_jitter_mm (static light)", f"{figures['val_jitter_mm']:.2f}", "<= 1"),
+            ("bytes_per_model", str(figures["bytes_per_model"]), "32 + 32 M + 108 K")]
+    for name, ms in figures["steps_ms"].items():
+        rows.append((f"  {name}", f"{ms:.1f}", ""))
+    for row in rows:
+        t.add_row(*row)
+    return t

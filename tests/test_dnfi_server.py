@@ -1,0 +1,77 @@
+"""The DNFI server end to end on a tiny simulated rig: atlas, split, VALs, SH, the stream."""
+
+import numpy as np
+import pytest
+
+from arlight.core import sh
+from arlight.core.mesh import TriangleMesh
+from arlight.dnfi.atlas_builder import dilate, rasterise, unwrap
+from arlight.dnfi.extraction import extract, read_stream
+from arlight.dnfi.recording import read_rig
+from arlight.dnfi.server import ServerSettings
+from arlight.dnfi.vals import ValSettings
+from arlight.eval.bench_dnfi_server import path_traced_irradiance
+from arlight.world.fisheye_rig import simulate_fisheye_rig
+from arlight.world.renderer import RealityRenderer, RenderSettings
+
+from test_world_renderer import corner_form_factor
+from world_fixtures import BASE, box_room
+
+LIGHT = {"name": "light", "kind": "area", "center": (1.5, 2.49, 1.5), "size": (0.5, 0.5), "normal": (0, -1, 0),
+         "radiance": 20.0}
+
+
+def test_rasterised_atlas_covers_the_mesh_area():
+    quad = TriangleMesh(np.array([[0, 0, 0], [2, 0, 0], [2, 0, 1], [0, 0, 1]], np.float32),
+                        np.array([[0, 2, 1], [0, 3, 2]], np.int32))
+    atlas = rasterise(unwrap(quad), 64)
+    np.testing.assert_allclose(atlas.area.sum(), 2.0, rtol=0.02)
+    assert np.allclose(atlas.normal[atlas.valid], [0, 1, 0], atol=1e-6)
+    inside = atlas.position[atlas.valid]
+    assert inside[:, 0].min() >= -1e-6 and inside[:, 0].max() <= 2 + 1e-6 and np.allclose(inside[:, 1], 0)
+
+
+def test_dilation_pads_two_texels_only():
+    values = np.zeros((9, 9, 3), np.float32)
+    known = np.zeros((9, 9), bool)
+    values[4, 4], known[4, 4] = 5.0, True
+    padded = dilate(values, known, texels=2)
+    assert (padded[2:7, 2:7] == 5.0).all() and (padded[:2] == 0).all() and (padded[:, 7:] == 0).all()
+
+
+@pytest.fixture
+def tiny_rig(tmp_path, monkeypatch):
+    monkeypatch.setenv("ARLIGHT_CACHE", str(tmp_path / "cache"))
+    scene = box_room(emitters=[LIGHT], virtual=[{"name": "blob", "mesh": "builtin:object", "material": "white",
+                                                 "position": (1.5, 0.0, 1.5), "scale": 0.3}])
+    simulate_fisheye_rig(scene, BASE, tmp_path / "rig", frames=2, resolution=48, render=RenderSettings(spp=8))
+    return scene, read_rig(tmp_path / "rig")
+
+
+def test_server_finds_the_light_and_writes_a_stream(tiny_rig, tmp_path):
+    scene, recording = tiny_rig
+    assert len(recording.cameras) == 4 and recording.object_centres.shape == (1, 3)
+    # tau 0.3: the panel alone is direct light (at 0.9 the bright ceiling around it joins its cluster)
+    models, server = extract(recording, tmp_path / "out", ServerSettings(atlas=96, tau=0.3, vals=ValSettings(clusters=4)))
+    model = models[-1]
+    brightest = np.argmax(model.intensity.sum(1))
+    np.testing.assert_allclose(model.positions[brightest], [1.5, 2.49, 1.5], atol=0.15)
+    np.testing.assert_allclose(model.normals[brightest], [0, -1, 0], atol=0.05)
+    light_intensity = 20.0 * 0.25  # L * A of the panel, W/sr per channel
+    near = np.linalg.norm(model.positions - [1.5, 2.49, 1.5], axis=1) < 0.4  # k-means may split the panel
+    assert 0.6 * light_intensity < model.intensity[near].sum(0).mean() < 1.6 * light_intensity
+    assert model.sh.shape == (1, 9, 3) and model.sh[0, 0].mean() > 0  # indirect light around the object
+    stream = list(read_stream(tmp_path / "out" / "models.arlm"))
+    assert [m.sequence for m in stream] == [0, 1]
+    np.testing.assert_array_equal(stream[1].positions, model.positions)
+    assert {"project_into_atlas", "kmeans", "sh_projection"} <= set(server.timer.steps)
+
+
+def test_path_traced_irradiance_matches_the_form_factor(monkeypatch):
+    monkeypatch.setenv("ARLIGHT_CACHE", "off")
+    scene = box_room(emitters=[{**LIGHT, "center": (1.5, 1.0, 1.5)}])
+    scene = scene.model_copy(update={"shapes": [s for s in scene.shapes if s.name == "floor"]})
+    e = path_traced_irradiance(RealityRenderer(scene, BASE, use_cache=False), np.array([[1.5, 0.0, 1.5]]),
+                               np.array([[0, 1.0, 0]]), samples=1 << 16)
+    expected = np.pi * 20.0 * 4 * corner_form_factor(0.25, 0.25, 1.0)  # E = pi L F
+    np.testing.assert_allclose(e[0], expected, rtol=0.03)
