@@ -126,11 +126,18 @@ class ImageDistribution:
         """Uniform ``u`` ``(N, 2)`` -> image coordinates ``(N, 2)`` (x, y), float64."""
         u = np.asarray(u, np.float64)
         y = self._invert(self._row_cdf, u[:, 1] * self._row_cdf[-1])
-        rows = y.astype(np.int64)
-        x = np.empty(len(u))
-        for row in np.unique(rows):
-            chosen = rows == row
-            x[chosen] = self._invert(self._column_cdf[row], u[chosen, 0] * self._column_cdf[row, -1])
+        rows = np.minimum(y.astype(np.int64), self.height - 1)
+        # every row's conditional CDF lies in [0, 1]: offset row r by r and all rows form one
+        # increasing sequence, so one searchsorted inverts them all
+        stacked = (self._column_cdf + np.arange(self.height)[:, None]).ravel()
+        target = rows + u[:, 0] * self._column_cdf[rows, -1]
+        flat = np.clip(np.searchsorted(stacked, target, side="right") - 1, 0, len(stacked) - 2)
+        column = flat - rows * (self.width + 1)
+        column = np.clip(column, 0, self.width - 1)
+        low = self._column_cdf[rows, column]
+        high = self._column_cdf[rows, column + 1]
+        fraction = np.where(high > low, (target - rows - low) / np.where(high > low, high - low, 1.0), 0.5)
+        x = column + np.clip(fraction, 0.0, np.nextafter(1.0, 0.0))
         return np.stack([x, y], axis=1)
 
     def pdf(self, coordinates: np.ndarray) -> np.ndarray:

@@ -6,7 +6,8 @@ camera frame is then projected into the atlas: a texel takes the camera's radian
 camera sees it (visibility against a depth map ray-cast from the mesh, like a shadow-map test),
 weighted by w = cos(alpha) cos(beta) (alpha: angle to the camera's axis, beta: angle between
 the view direction and the normal), and the weighted average over cameras is the texel's
-radiance. A dilation over the 8 neighbours, 2 texels wide, pads the charts against seams.
+radiance. Cameras and geometry are static, so each camera's footprint (seen texels, bilinear
+taps, weights) is computed once and every update is a weighted gather. A dilation over the 8 neighbours, 2 texels wide, pads the charts against seams.
 """
 
 from __future__ import annotations
@@ -98,50 +99,78 @@ def depth_map(unwrapped: AtlasMesh, camera: Camera, world_from_camera: np.ndarra
     return np.where(hit & valid, t, np.inf).reshape(camera.height, camera.width).astype(np.float32)
 
 
-def bilinear(image: np.ndarray, pixels: np.ndarray) -> np.ndarray:
-    """Bilinear lookup of an (H, W, C) image at (N, 2) pixel coordinates (centres at integers), clamped."""
-    h, w = image.shape[:2]
-    x = np.clip(pixels[:, 0], 0, w - 1)
-    y = np.clip(pixels[:, 1], 0, h - 1)
+@dataclass
+class CameraFootprint:
+    """Where one static camera sees the atlas: the seen texels (K,) (flat indices), the four
+    bilinear taps (K, 4) into the camera's flattened image, their weights (K, 4), and the
+    texel's weight w = cos(alpha) cos(beta) (K,)."""
+
+    texels: np.ndarray
+    taps: np.ndarray
+    tap_weights: np.ndarray
+    weight: np.ndarray
+    _device: tuple | None = field(default=None, repr=False)
+
+    def device(self) -> tuple:
+        """The footprint as Dr.Jit arrays (converted once): texels, taps (4), tap weights (4), weight."""
+        if self._device is None:
+            mi = mitsuba()
+            self._device = (mi.UInt32(self.texels), [mi.UInt32(self.taps[:, t]) for t in range(4)],
+                            [mi.Float(self.tap_weights[:, t]) for t in range(4)], mi.Float(self.weight))
+        return self._device
+
+
+def footprint(atlas: RadianceAtlas, camera: Camera, world_from_camera: np.ndarray, distance: np.ndarray,
+              tolerance: float = 0.02) -> CameraFootprint:
+    """The texels ``camera`` sees (distance to the camera within ``tolerance`` of its depth map,
+    like a shadow-map test) with their bilinear taps and weights w = cos(alpha) cos(beta)."""
+    flat = np.flatnonzero(atlas.valid.ravel())
+    points = atlas.position.reshape(-1, 3)[flat].astype(np.float64)
+    normals = atlas.normal.reshape(-1, 3)[flat].astype(np.float64)
+    local = transform_points(invert(world_from_camera), points)
+    pixels, front = camera.project(local)
+    length = np.linalg.norm(local, axis=1)
+    cos_alpha = np.clip(local[:, 2] / np.maximum(length, 1e-9), 0.0, 1.0)
+    cos_beta = np.clip(np.sum((world_from_camera[:3, 3] - points) * normals, axis=1) / np.maximum(length, 1e-9),
+                       0.0, 1.0)
+    column, row = np.round(pixels[:, 0]).astype(int), np.round(pixels[:, 1]).astype(int)
+    inside = front & (column >= 0) & (column < camera.width) & (row >= 0) & (row < camera.height)
+    seen = np.zeros(len(points), bool)
+    seen[inside] = length[inside] <= distance[row[inside], column[inside]] * (1 + tolerance) + 1e-3
+    seen &= cos_alpha * cos_beta > 0
+    w, h = camera.width, camera.height
+    x = np.clip(pixels[seen, 0], 0, w - 1)
+    y = np.clip(pixels[seen, 1], 0, h - 1)
     x0, y0 = np.minimum(x.astype(int), w - 2), np.minimum(y.astype(int), h - 2)
-    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
-    top = image[y0, x0] * (1 - fx) + image[y0, x0 + 1] * fx
-    bottom = image[y0 + 1, x0] * (1 - fx) + image[y0 + 1, x0 + 1] * fx
-    return top * (1 - fy) + bottom * fy
+    fx, fy = x - x0, y - y0
+    taps = np.stack([y0 * w + x0, y0 * w + x0 + 1, (y0 + 1) * w + x0, (y0 + 1) * w + x0 + 1], axis=1)
+    tap_weights = np.stack([(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy], axis=1)
+    return CameraFootprint(flat[seen].astype(np.uint32), taps.astype(np.uint32), tap_weights.astype(np.float32),
+                           (cos_alpha * cos_beta)[seen].astype(np.float32))
 
 
-def project_frames(atlas: RadianceAtlas, views: list[tuple[Camera, np.ndarray, np.ndarray, np.ndarray]],
-                   tolerance: float = 0.02) -> tuple[np.ndarray, np.ndarray]:
-    """Weighted average radiance (R, R, 3) of the texels over camera views and the weight sum (R, R).
+def project_frames(atlas: RadianceAtlas, footprints: list[CameraFootprint], images: list[np.ndarray]
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Weighted average radiance (R, R, 3) of the texels over the cameras' HDR images
+    (H, W, 3) each, and the weight sum (R, R). Runs as Dr.Jit gathers and scatters."""
+    mi = mitsuba()
+    import drjit as dr
 
-    views: (camera, world_from_camera, HDR image (H, W, 3), depth_map (H, W)). A texel is seen
-    when its distance to the camera is within ``tolerance`` (relative) of the depth map there.
-    """
-    valid = atlas.valid
-    points = atlas.position[valid].astype(np.float64)
-    normals = atlas.normal[valid].astype(np.float64)
-    total = np.zeros((len(points), 3))
-    weights = np.zeros(len(points))
-    for camera, pose, image, distance in views:
-        local = transform_points(invert(pose), points)
-        pixels, front = camera.project(local)
-        length = np.linalg.norm(local, axis=1)
-        cos_alpha = np.clip(local[:, 2] / np.maximum(length, 1e-9), 0.0, 1.0)
-        to_camera = pose[:3, 3] - points
-        cos_beta = np.clip(np.sum(to_camera * normals, axis=1) / np.maximum(length, 1e-9), 0.0, 1.0)
-        column, row = np.round(pixels[:, 0]).astype(int), np.round(pixels[:, 1]).astype(int)
-        inside = front & (column >= 0) & (column < camera.width) & (row >= 0) & (row < camera.height)
-        seen = np.zeros(len(points), bool)
-        seen[inside] = length[inside] <= distance[row[inside], column[inside]] * (1 + tolerance) + 1e-3
-        w = np.where(seen, cos_alpha * cos_beta, 0.0)
-        sampled = bilinear(image, pixels)
-        total += w[:, None] * sampled
-        weights += w
-    radiance = np.zeros(atlas.position.shape, np.float32)
-    weight_image = np.zeros(atlas.area.shape, np.float32)
-    radiance[valid] = total / np.maximum(weights, 1e-12)[:, None]
-    weight_image[valid] = weights
-    return radiance, weight_image
+    size = atlas.area.size
+    total = dr.zeros(mi.Color3f, size)
+    weights = dr.zeros(mi.Float, size)
+    for fp, image in zip(footprints, images):
+        pixels = mi.Color3f(*np.asarray(image, np.float32).reshape(-1, 3).T)
+        index, taps, tap_weights, weight = fp.device()
+        sampled = dr.zeros(mi.Color3f, len(fp.texels))
+        for tap, tap_weight in zip(taps, tap_weights):
+            sampled += tap_weight * dr.gather(mi.Color3f, pixels, tap)
+        dr.scatter_add(total, weight * sampled, index)
+        dr.scatter_add(weights, weight, index)
+    dr.eval(total, weights)
+    weight_np = np.asarray(weights)
+    radiance = np.asarray(total).T / np.maximum(weight_np, 1e-12)[:, None]
+    return radiance.reshape(atlas.position.shape).astype(np.float32), weight_np.reshape(atlas.area.shape)
 
 
 def dilate(radiance: np.ndarray, known: np.ndarray, texels: int = 2) -> np.ndarray:

@@ -1,8 +1,8 @@
 """The DNFI server (thesis 5.1, 5.2, table 5.1): from the HDR frames of static calibrated
 cameras and the room's mesh to a LightModel per update.
 
-Once: unwrap and rasterise the atlas (``update_atlas_geometry``), pad it (``dilation``), and
-ray-cast each camera's depth map (``render_depth``). Per update: take the frames
+Once: unwrap and rasterise the atlas and find each camera's footprint in it
+(``update_atlas_geometry``) after ray-casting each camera's depth map (``render_depth``). Per update: take the frames
 (``acquire_color``), project them into the atlas (``project_into_atlas``) and average
 (``combine_atlas``), find the split threshold (``find_threshold``) and split (``split_atlas``),
 extract VALs (``sampling``, ``kmeans``, ``integrate_clusters``), and project a 6 x 32^2 cube
@@ -20,7 +20,7 @@ from arlight.core.cameras import Camera
 from arlight.core.mesh import TriangleMesh
 from arlight.core.timing import StepTimer
 from arlight.dnfi.atlas import RadianceAtlas
-from arlight.dnfi.atlas_builder import depth_map, dilate, project_frames, rasterise, unwrap
+from arlight.dnfi.atlas_builder import depth_map, dilate, footprint, project_frames, rasterise, unwrap
 from arlight.dnfi.light_model import LightModel
 from arlight.dnfi.split import intensity_threshold
 from arlight.dnfi.vals import ValSettings, extract_vals
@@ -51,7 +51,10 @@ class LightServer:
             self.mesh = unwrap(mesh)
             self.atlas = rasterise(self.mesh, settings.atlas)
         with self.timer.step("render_depth"):
-            self.depth_maps = [depth_map(self.mesh, camera, pose) for camera, pose in cameras]
+            depth_maps = [depth_map(self.mesh, camera, pose) for camera, pose in cameras]
+        with self.timer.step("update_atlas_geometry"):
+            self.footprints = [footprint(self.atlas, camera, pose, depth)
+                               for (camera, pose), depth in zip(cameras, depth_maps)]
         directions = cubemap.texel_directions(settings.cube).reshape(-1, 3)
         self._cube_texels = []
         for centre in self.object_centres:  # the cube maps' texel -> atlas texel lookups are static too
@@ -66,9 +69,7 @@ class LightServer:
         with t.step("acquire_color"):
             frames = [np.ascontiguousarray(image, np.float32) for image in images]
         with t.step("project_into_atlas"):
-            views = [(camera, pose, image, depth) for (camera, pose), image, depth in
-                     zip(self.cameras, frames, self.depth_maps)]
-            radiance, weights = project_frames(self.atlas, views)
+            radiance, weights = project_frames(self.atlas, self.footprints, frames)
         with t.step("combine_atlas"):
             atlas = RadianceAtlas(self.atlas.position, self.atlas.normal, self.atlas.area * (weights > 0), radiance)
         with t.step("dilation"):

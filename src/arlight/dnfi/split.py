@@ -31,8 +31,9 @@ def intensity_threshold(intensity: np.ndarray, tau: float, bins: int = BINS) -> 
     low, high = positive.min(), positive.max()
     if low == high:
         return float(low)
-    edges = np.geomspace(low, high * (1 + 1e-9), bins + 1)
-    sums, _ = np.histogram(positive, bins=edges, weights=positive)
+    log_low, log_high = np.log(low), np.log(high) + 1e-9
+    sums, log_edges = np.histogram(np.log(positive), bins=bins, range=(log_low, log_high), weights=positive)
+    edges = np.exp(log_edges)  # uniform bins in log intensity (NumPy's fast path)
     from_top = np.cumsum(sums[::-1])
     index = int(np.searchsorted(from_top, tau * positive.sum() * (1 - 1e-12)))
     return float(edges[bins - 1 - min(index, bins - 1)])

@@ -13,7 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from arlight.core.colour import luminance
 from arlight.core.sampling import ImageDistribution, hammersley
@@ -40,13 +39,26 @@ def _features(positions: np.ndarray, normals: np.ndarray, normal_weight: float) 
     return np.concatenate([positions, np.sqrt(normal_weight / 2.0) * normals], axis=1)
 
 
+def nearest_centre(features: np.ndarray, centres: np.ndarray, chunk: int = 1 << 16) -> np.ndarray:
+    """Index of the nearest centre (M, D) for each feature (N, D), by brute force in chunks
+    (M is small: a distance matrix beats a k-d tree here)."""
+    features = np.asarray(features, np.float32)
+    centres = np.asarray(centres, np.float32)
+    norms = np.sum(centres * centres, axis=1)
+    out = np.empty(len(features), np.int64)
+    for start in range(0, len(features), chunk):
+        block = features[start:start + chunk]
+        out[start:start + chunk] = np.argmin(norms[None, :] - 2.0 * block @ centres.T, axis=1)
+    return out
+
+
 def kmeans(features: np.ndarray, start: np.ndarray, iterations: int) -> np.ndarray:
     """Lloyd's iterations from ``start`` centres (M, D); empty clusters keep their centre."""
     centres = start.copy()
     for _ in range(iterations):
-        _, label = cKDTree(centres).query(features, workers=-1)
-        sums = np.zeros_like(centres)
-        np.add.at(sums, label, features)
+        label = nearest_centre(features, centres)
+        sums = np.stack([np.bincount(label, weights=features[:, d], minlength=len(centres))
+                         for d in range(features.shape[1])], axis=1)
         counts = np.bincount(label, minlength=len(centres))
         filled = counts > 0
         centres[filled] = sums[filled] / counts[filled, None]
@@ -95,14 +107,16 @@ def _integrate(atlas: RadianceAtlas, intensity: np.ndarray, lit: np.ndarray, cen
                settings: ValSettings) -> LightModel:
     """Assign every lit texel to its nearest centre and sum intensity, area and normal per cluster."""
     texel_features = _features(atlas.position[lit], atlas.normal[lit], settings.normal_weight)
-    _, label = cKDTree(centres).query(texel_features, workers=-1)
+    label = nearest_centre(texel_features, centres)
     area = atlas.area[lit].astype(np.float64)
     m = len(centres)
-    total_intensity = np.zeros((m, 3))
-    np.add.at(total_intensity, label, intensity[lit])
+
+    def per_cluster(values: np.ndarray) -> np.ndarray:
+        return np.stack([np.bincount(label, weights=values[:, c], minlength=m) for c in range(3)], axis=1)
+
+    total_intensity = per_cluster(intensity[lit].astype(np.float64))
     total_area = np.bincount(label, weights=area, minlength=m)
-    normal = np.zeros((m, 3))
-    np.add.at(normal, label, atlas.normal[lit] * area[:, None])
+    normal = per_cluster(atlas.normal[lit] * area[:, None])
     used = total_area > 0
     normal = normal[used] / np.maximum(np.linalg.norm(normal[used], axis=1, keepdims=True), 1e-12)
     return LightModel(centres[used, :3], normal, total_intensity[used], total_area[used])
