@@ -1,8 +1,8 @@
 """The DNFI server (thesis 5.1, 5.2, table 5.1): from the HDR frames of static calibrated
 cameras and the room's mesh to a LightModel per update.
 
-Once: unwrap and rasterise the atlas and find each camera's footprint in it
-(``update_atlas_geometry``) after ray-casting each camera's depth map (``render_depth``). Per update: take the frames
+Once: unwrap and rasterise the atlas (``update_atlas_geometry``), ray-cast each camera's depth
+map (``render_depth``) and find each camera's footprint in the atlas (``camera_footprints``). Per update: take the frames
 (``acquire_color``), project them into the atlas (``project_into_atlas``) and average
 (``combine_atlas``), find the split threshold (``find_threshold``) and split (``split_atlas``),
 extract VALs (``sampling``, ``kmeans``, ``integrate_clusters``), and project a 6 x 32^2 cube
@@ -52,7 +52,7 @@ class LightServer:
             self.atlas = rasterise(self.mesh, settings.atlas)
         with self.timer.step("render_depth"):
             depth_maps = [depth_map(self.mesh, camera, pose) for camera, pose in cameras]
-        with self.timer.step("update_atlas_geometry"):
+        with self.timer.step("camera_footprints"):
             self.footprints = [footprint(self.atlas, camera, pose, depth)
                                for (camera, pose), depth in zip(cameras, depth_maps)]
         directions = cubemap.texel_directions(settings.cube).reshape(-1, 3)

@@ -20,7 +20,8 @@ from arlight.world.builtin_scenes import builtin_scene
 from arlight.world.fisheye_rig import simulate_fisheye_rig
 from arlight.world.renderer import RealityRenderer, RenderSettings
 
-STEPS = ("update_atlas_geometry", "dilation", "acquire_color", "render_depth", "project_into_atlas", "combine_atlas",
+STEPS = ("update_atlas_geometry", "render_depth", "camera_footprints", "dilation", "acquire_color",
+         "project_into_atlas", "combine_atlas",
          "find_threshold", "split_atlas", "sampling", "kmeans", "integrate_clusters", "sh_projection")
 
 
@@ -65,14 +66,15 @@ def run(out: Path, frames: int = 3, resolution: int = 512, spp: int = 32, atlas:
     truth = path_traced_irradiance(RealityRenderer(scene, base_dir), points, probe_normals)
     relative = np.linalg.norm(predicted - truth, axis=1) / np.linalg.norm(truth, axis=1)
     medians = server.timer.medians_ms()
-    per_update = [s for s in STEPS if s not in ("update_atlas_geometry", "render_depth")]
+    setup = ("update_atlas_geometry", "render_depth", "camera_footprints")
+    per_update = [s for s in STEPS if s not in setup]
     return {
         "machine": machine_info(), "backend": machine_info()["backend"],
         "settings": {"atlas": atlas, "cameras": len(recording.cameras), "image": resolution, "samples": 4096,
                      "clusters": 16, "iterations": 20, "tau": 0.9, "frames": frames},
         "steps_ms": {k: medians[k] for k in STEPS if k in medians},
         "total_ms": float(sum(medians[k] for k in per_update if k in medians)),
-        "setup_ms": float(medians["update_atlas_geometry"] + medians["render_depth"]),
+        "setup_ms": float(sum(medians[s] for s in setup)),
         "irradiance_rel_error": float(np.median(relative)),
         "irradiance_rel_error_per_probe": [float(r) for r in relative],
         "val_jitter_mm": float(np.mean(jitter)) if jitter else None,
@@ -86,7 +88,7 @@ def table(figures: dict) -> Table:
     for column in ("figure", "value", "target"):
         t.add_column(column, justify="left" if column == "figure" else "right")
     rows = [("total_ms per update (atlas 1024^2, 4 cameras)", f"{figures['total_ms']:.0f}", "<= 47 (aim 25)"),
-            ("setup_ms (atlas geometry, depth maps; once)", f"{figures['setup_ms']:.0f}", ""),
+            ("setup_ms (atlas geometry, depth maps, footprints; once)", f"{figures['setup_ms']:.0f}", ""),
             ("irradiance_rel_error (median of 9 probes)", f"{figures['irradiance_rel_error']:.1%}", "<= 10 %"),
             ("val_jitter_mm (static light)", f"{figures['val_jitter_mm']:.2f}", "<= 1"),
             ("bytes_per_model", str(figures["bytes_per_model"]), "32 + 32 M + 108 K")]
