@@ -106,3 +106,39 @@ def test_dnfi_extract_command(tmp_path, monkeypatch):
     assert len(models) == 2 and models[0].count <= 4 and models[0].sh.shape == (1, 9, 3)
     bad = runner.invoke(app, ["dnfi", "extract", str(tmp_path), "--out", str(tmp_path / "x")])
     assert bad.exit_code == 1 and "not a TOML scene file" in bad.output
+
+
+@pytest.mark.slow
+def test_serve_and_client_commands(tmp_path, monkeypatch):
+    import socket
+    import subprocess
+    import sys
+
+    from arlight.world.fisheye_rig import simulate_fisheye_rig
+    from arlight.world.renderer import RenderSettings
+
+    from world_fixtures import BASE, box_room
+
+    monkeypatch.setenv("ARLIGHT_CACHE", str(tmp_path / "cache"))
+    scene = box_room(emitters=[{"name": "light", "kind": "area", "center": (1.5, 2.49, 1.5), "size": (0.5, 0.5),
+                                "normal": (0, -1, 0), "radiance": 20.0}],
+                     virtual=[{"name": "blob", "mesh": "builtin:object", "material": "white",
+                               "position": (1.5, 0.0, 1.5), "scale": 0.3}])
+    simulate_fisheye_rig(scene, BASE, tmp_path / "rig", frames=1, resolution=32, render=RenderSettings(spp=2))
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    server = subprocess.Popen([sys.executable, "-m", "arlight.cli.main", "serve", str(tmp_path / "rig"), "--port",
+                               str(port), "--token", "t0k", "--atlas", "64", "--duration", "20"],
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        result = runner.invoke(app, ["client", "--server", f"ws://127.0.0.1:{port}", "--token", "t0k", "--out",
+                                     str(tmp_path / "client"), "--count", "2", "--at", "1.5,0,1.5", "--timeout", "60"])
+        assert result.exit_code == 0, result.output
+        assert (tmp_path / "client" / "000001.png").is_file() and "received" in result.output
+        refused = runner.invoke(app, ["client", "--server", f"ws://127.0.0.1:{port}", "--token", "nope", "--out",
+                                      str(tmp_path / "x"), "--count", "1", "--timeout", "20"])
+        assert refused.exit_code == 1 and "refused" in refused.output
+    finally:
+        server.terminate()
+        server.wait(timeout=10)

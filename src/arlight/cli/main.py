@@ -7,7 +7,7 @@ import logging
 import typer
 from rich.logging import RichHandler
 
-from arlight.cli import bench, capture, capture_info, demo, dnfi, groundtruth, info, simulate
+from arlight.cli import bench, capture, capture_info, demo, dnfi, groundtruth, info, serve, simulate
 
 app = typer.Typer(no_args_is_help=True, add_completion=False,
                   help="arlight: physically based coherent augmented reality.")
@@ -27,3 +27,9 @@ app.command("groundtruth")(groundtruth.groundtruth)
 app.command("capture")(capture.capture)
 app.command("bench")(bench.bench)
 app.add_typer(dnfi.app, name="dnfi")
+app.command("serve")(serve.serve)
+app.command("client")(serve.client)
+
+
+if __name__ == "__main__":
+    app()

@@ -1,0 +1,1 @@
+"""Transport of LightModel messages between processes (WebSockets, binary messages)."""
