@@ -1,7 +1,6 @@
 """Colour compensation against known synthetic transforms."""
 
 import numpy as np
-import pytest
 
 from arlight.core.colour import linear_to_gamma
 from arlight.nei.compensation import (

@@ -1,7 +1,6 @@
 """Normals, the hash grid, splatting and push-pull against analytic geometry and brute force."""
 
 import numpy as np
-import pytest
 
 from arlight.core.cameras import PinholeCamera
 from arlight.core.pose import look_at

@@ -2,29 +2,20 @@
 
 from __future__ import annotations
 
-from enum import Enum
 from pathlib import Path
 
 import typer
 from rich.console import Console
 
 from arlight.cli.progress import progress_bar
+from arlight.cli.rig_source import Dynamic, rig_from_source
 from arlight.dnfi.extraction import STREAM, extract
-from arlight.dnfi.recording import RecordingError, read_rig
+from arlight.dnfi.recording import RecordingError
 from arlight.dnfi.server import ServerSettings
 from arlight.dnfi.vals import ValSettings
-from arlight.world.builtin_scenes import open_scene
-from arlight.world.fisheye_rig import DynamicLight, simulate_fisheye_rig
-from arlight.world.renderer import RenderSettings
 from arlight.world.scene import SceneError
 
 app = typer.Typer(no_args_is_help=True, help="Distributed near-field illumination.")
-
-
-class Dynamic(str, Enum):
-    none = "none"
-    switch = "switch"
-    move = "move"
 
 
 @app.command("extract")
@@ -42,20 +33,11 @@ def extract_command(
     """Extract the light model (VALs and SH) of every time step and write the stream."""
     console = Console()
     try:
-        folder = Path(source)
-        if not (folder / "rig.json").is_file():
-            scene, base_dir = open_scene(source)
-            folder = out / "rig"
-            change = DynamicLight(scene.emitters[0].name, dynamic.value, frame=frames // 2) \
-                if dynamic is not Dynamic.none else None
-            with progress_bar(console, f"simulating the {scene.name} rig", frames) as advance:
-                simulate_fisheye_rig(scene, base_dir, folder, frames, resolution, render=RenderSettings(spp=spp),
-                                     dynamic=change, on_frame=advance)
-        recording = read_rig(folder)
+        recording = rig_from_source(console, source, out, frames, resolution, spp, dynamic)
         settings = ServerSettings(atlas=atlas, tau=tau, vals=ValSettings(clusters=vals))
         with progress_bar(console, "extracting light models", len(recording.frames)) as advance:
             models, server = extract(recording, out, settings, on_frame=advance)
-    except (SceneError, RecordingError) as error:
+    except (SceneError, RecordingError, KeyError) as error:
         console.print(f"[red]error:[/red] {error}")
         raise typer.Exit(1) from error
     console.print(server.timer.table("server (thesis table 5.1)"))

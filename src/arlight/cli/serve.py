@@ -14,21 +14,19 @@ import typer
 from rich.console import Console
 
 from arlight.cli.options import vector3
+from arlight.cli.rig_source import rig_from_source
 from arlight.core.colour import linear_to_srgb
 from arlight.core.image_io import write_image
 from arlight.core.pose import look_at
 from arlight.dnfi.codec import encode
 from arlight.dnfi.preview import ObjectPreview
-from arlight.dnfi.recording import RecordingError, read_rig
+from arlight.dnfi.recording import RecordingError
 from arlight.dnfi.server import LightServer, ServerSettings
 from arlight.net.client import LightModelClient
 from arlight.net.server import LightModelServer
-from arlight.world.builtin_scenes import open_scene
-from arlight.world.fisheye_rig import simulate_fisheye_rig
 from arlight.world.mitsuba_scene import load_scene_mesh
-from arlight.world.renderer import RenderSettings
-from arlight.world.scene import SceneError
 from arlight.world.mobile_capture import pinhole_for
+from arlight.world.scene import SceneError
 
 
 def serve(
@@ -45,12 +43,7 @@ def serve(
     console = Console()
     token = token or os.environ.get("ARLIGHT_TOKEN") or secrets.token_urlsafe(16)
     try:
-        folder = Path(source)
-        if not (folder / "rig.json").is_file():
-            scene, base_dir = open_scene(source)
-            folder = work / "rig"
-            simulate_fisheye_rig(scene, base_dir, folder, frames, 256, render=RenderSettings(spp=16))
-        recording = read_rig(folder)
+        recording = rig_from_source(console, source, work, frames, 256, 16)
     except (SceneError, RecordingError) as error:
         console.print(f"[red]error:[/red] {error}")
         raise typer.Exit(1) from error

@@ -11,6 +11,7 @@ from rich.console import Console
 
 from arlight.cli.options import resolution as parse_resolution
 from arlight.cli.progress import progress_bar
+from arlight.cli.rig_source import Dynamic
 from arlight.world.builtin_scenes import open_scene
 from arlight.world.fisheye_rig import DynamicLight, simulate_fisheye_rig
 from arlight.world.mobile_capture import pinhole_for, simulate_mobile_capture
@@ -28,12 +29,6 @@ class Device(str, Enum):
 class Depth(str, Enum):
     dense = "dense"
     sparse = "sparse"
-
-
-class Dynamic(str, Enum):
-    none = "none"
-    switch = "switch"
-    move = "move"
 
 
 def simulate(

@@ -9,8 +9,8 @@ import cv2
 import numpy as np
 
 from arlight.capture.frame import Frame
-from arlight.core.colour import gamma_to_linear, luminance
 from arlight.core.cameras import backproject_depth
+from arlight.core.colour import gamma_to_linear, luminance
 from arlight.core.pose import invert, transform_points
 
 
