@@ -2,11 +2,11 @@ import json
 
 import numpy as np
 import pytest
-from capture_fixtures import CAMERA, synthetic_frames
 
 from arlight.capture import CaptureError, open_capture
 from arlight.capture.arlight_format import write_arlight
 from arlight.capture.frame import path_length
+from capture_fixtures import CAMERA, synthetic_frames
 
 
 def test_round_trip(tmp_path):

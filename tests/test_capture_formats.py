@@ -4,14 +4,14 @@ import json
 
 import numpy as np
 import pytest
-from capture_fixtures import synthetic_frames
-from conftest import require_shared
 from scipy.spatial.transform import Rotation
 
 from arlight.capture import open_capture
 from arlight.capture.tum import associate
 from arlight.core.image_io import write_image, write_raw
 from arlight.core.pose import OPENGL_FROM_OPENCV
+from capture_fixtures import synthetic_frames
+from conftest import require_shared
 
 
 def test_associate_matches_greedily_by_smallest_gap():

@@ -1,12 +1,12 @@
 import numpy as np
 import pytest
-from capture_fixtures import synthetic_frames
-from conftest import require_shared
 from typer.testing import CliRunner
 
 from arlight.capture.arlight_format import write_arlight
 from arlight.cli.main import app
 from arlight.core import backend
+from capture_fixtures import synthetic_frames
+from conftest import require_shared
 
 runner = CliRunner(env={"COLUMNS": "200"})
 
@@ -113,10 +113,9 @@ def test_serve_and_client_commands(tmp_path, monkeypatch):
     import subprocess
     import sys
 
-    from world_fixtures import BASE, box_room
-
     from arlight.world.fisheye_rig import simulate_fisheye_rig
     from arlight.world.renderer import RenderSettings
+    from world_fixtures import BASE, box_room
 
     monkeypatch.setenv("ARLIGHT_CACHE", str(tmp_path / "cache"))
     scene = box_room(emitters=[{"name": "light", "kind": "area", "center": (1.5, 2.49, 1.5), "size": (0.5, 0.5),

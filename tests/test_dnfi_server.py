@@ -2,8 +2,6 @@
 
 import numpy as np
 import pytest
-from test_world_renderer import corner_form_factor
-from world_fixtures import BASE, box_room
 
 from arlight.core.mesh import TriangleMesh
 from arlight.dnfi.atlas_builder import dilate, rasterise, unwrap
@@ -14,6 +12,8 @@ from arlight.dnfi.vals import ValSettings
 from arlight.eval.bench_dnfi_server import path_traced_irradiance
 from arlight.world.fisheye_rig import simulate_fisheye_rig
 from arlight.world.renderer import RealityRenderer, RenderSettings
+from test_world_renderer import corner_form_factor
+from world_fixtures import BASE, box_room
 
 LIGHT = {"name": "light", "kind": "area", "center": (1.5, 2.49, 1.5), "size": (0.5, 0.5), "normal": (0, -1, 0),
          "radiance": 20.0}

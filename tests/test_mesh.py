@@ -1,10 +1,10 @@
 import numpy as np
 import pytest
 import trimesh
-from conftest import require_shared
 
 from arlight.core.backend import mitsuba
 from arlight.core.mesh import MeshError, TriangleMesh, load_mesh
+from conftest import require_shared
 
 
 def unit_box() -> TriangleMesh:

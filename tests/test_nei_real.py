@@ -1,12 +1,12 @@
 """The acquisition pipeline on real auto-exposed frames (7-Scenes), against photometric consistency."""
 
 import numpy as np
-from conftest import require_shared
 
 from arlight.capture import open_capture
 from arlight.capture.frame import Capture
 from arlight.eval.compensation_metrics import reprojected_log_ratio
 from arlight.nei.reconstruction import reconstruct
+from conftest import require_shared
 
 
 def test_compensation_makes_real_frames_more_consistent():

@@ -2,13 +2,13 @@
 
 import numpy as np
 import pytest
-from world_fixtures import BASE, ROOM, box_room
 
 from arlight.core.cameras import PinholeCamera, camera_rays, pixel_grid
 from arlight.core.pose import look_at
 from arlight.world import render_cache
 from arlight.world.fisheye_rig import fisheye_camera
 from arlight.world.renderer import RealityRenderer, RenderSettings
+from world_fixtures import BASE, ROOM, box_room
 
 
 def corner_form_factor(x, y, h):

@@ -1,9 +1,9 @@
 import pytest
-from world_fixtures import box_room
 
 from arlight.world.builtin_scenes import BUILTIN, builtin_scene, open_scene
 from arlight.world.mitsuba_scene import MitsubaSceneBuilder
 from arlight.world.scene import SceneError, load_scene, parse_scene, scene_to_toml
+from world_fixtures import box_room
 
 
 @pytest.mark.parametrize("name", BUILTIN)

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-from world_fixtures import BASE, box_room
 
 from arlight.capture import open_capture
 from arlight.core.cameras import PinholeCamera
@@ -14,6 +13,7 @@ from arlight.world.mobile_capture import SimulationTruth, simulate_mobile_captur
 from arlight.world.mobile_device import DeviceSettings, MobileDevice
 from arlight.world.renderer import RealityRenderer, RenderSettings
 from arlight.world.trajectory import default_orbit
+from world_fixtures import BASE, box_room
 
 LIGHT = {"name": "light", "kind": "area", "center": (1.5, 2.49, 1.5), "size": (0.6, 0.6), "normal": (0, -1, 0),
          "radiance": 12.0}
