@@ -1,0 +1,112 @@
+"""Photometric calibration of the server's HDR cameras (thesis 5.1.1): the camera response from
+an exposure stack (OpenCV's photo module, Debevec and Malik 1997), merging a stack into HDR
+radiance, and a 3x3 colour matrix fitted to a ColorChecker's reference values (colour-science).
+
+OpenCV's triangle weights are not zero at 0 and 255 (opencv issue 24966), so clipped pixels
+would leak into its MergeDebevec; :func:`merge_hdr` uses weights that vanish at both ends.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+os.environ.setdefault("COLOUR_SCIENCE__FILTER_USAGE_WARNINGS", "True")
+
+import colour  # noqa: E402
+
+from arlight.core.image_io import read_raw  # noqa: E402
+
+
+class CalibrationError(ValueError):
+    """An exposure stack or its list is unusable; the message names the file."""
+
+
+def read_exposure_list(path: str | Path) -> list[tuple[Path, float]]:
+    """Parse an HDRShop-style list, ``name 1/shutter [...]`` per line (``#`` comments):
+    returns (image path, exposure time in seconds), in file order."""
+    path = Path(path)
+    entries = []
+    for number, line in enumerate(path.read_text().splitlines(), start=1):
+        fields = line.split("#")[0].split()
+        if len(fields) < 2:
+            continue
+        try:
+            inverse_shutter = float(fields[1])
+        except ValueError as error:
+            raise CalibrationError(f"{path}:{number}: {fields[1]!r} is not a number") from error
+        if inverse_shutter <= 0:
+            raise CalibrationError(f"{path}:{number}: exposure must be positive")
+        entries.append((path.parent / fields[0], 1.0 / inverse_shutter))
+    if len(entries) < 2:
+        raise CalibrationError(f"{path}: a stack needs at least two exposures")
+    return entries
+
+
+def load_stack(entries: list[tuple[Path, float]]) -> tuple[list[np.ndarray], np.ndarray]:
+    """8-bit RGB images (H, W, 3) uint8 and exposure times (N,) float32 of a stack."""
+    images = []
+    for image_path, _ in entries:
+        image = read_raw(image_path)
+        if image.dtype != np.uint8 or image.ndim != 3:
+            raise CalibrationError(f"{image_path}: expected an 8-bit colour image")
+        images.append(np.ascontiguousarray(image[..., :3]))
+    if len({i.shape for i in images}) != 1:
+        raise CalibrationError("the images of a stack must have one size")
+    return images, np.array([t for _, t in entries], np.float32)
+
+
+def recover_response(images: list[np.ndarray], times: np.ndarray, samples: int = 70,
+                     smoothness: float = 10.0) -> np.ndarray:
+    """The inverse response: relative exposure for each 8-bit value, (256, 3) float32 (OpenCV's
+    CalibrateDebevec; RGB channel order)."""
+    calibrate = cv2.createCalibrateDebevec(samples=samples, lambda_=smoothness, random=False)
+    bgr = [np.ascontiguousarray(i[..., ::-1]) for i in images]
+    return calibrate.process(bgr, np.asarray(times, np.float32))[:, 0, ::-1].copy()
+
+
+def hat_weights(low: int = 2, high: int = 253) -> np.ndarray:
+    """Per-value weights (256,): a hat that is zero at and below ``low`` and at and above ``high``."""
+    z = np.arange(256, dtype=np.float32)
+    return np.clip(np.minimum(z - low, high - z), 0.0, None)
+
+
+def merge_hdr(images: list[np.ndarray], times: np.ndarray, response: np.ndarray, low: int = 2,
+              high: int = 253) -> np.ndarray:
+    """Relative radiance (H, W, 3) float32: the weighted mean of response[z] / t over the stack.
+
+    Pixels clipped in every exposure take the shortest exposure's value if bright, the longest's
+    if dark."""
+    weights = hat_weights(low, high)
+    total = np.zeros(images[0].shape, np.float64)
+    weight_sum = np.zeros(images[0].shape, np.float64)
+    channel = np.arange(3)
+    for image, t in zip(images, times):
+        w = weights[image]
+        total += w * response[image, channel] / t
+        weight_sum += w
+    shortest, longest = int(np.argmin(times)), int(np.argmax(times))
+    fallback = np.where(images[shortest] >= high, response[images[shortest], channel] / times[shortest],
+                        response[images[longest], channel] / times[longest])
+    return np.where(weight_sum > 0, total / np.maximum(weight_sum, 1e-12), fallback).astype(np.float32)
+
+
+def colour_checker_reference(name: str = "ColorChecker24 - After November 2014") -> np.ndarray:
+    """The 24 patches as linear sRGB (D65, chromatically adapted with CAT02): (24, 3) float32."""
+    checker = colour.CCS_COLOURCHECKERS[name]
+    xyy = np.array(list(checker.data.values()))
+    xyz = colour.xyY_to_XYZ(xyy)
+    rgb = colour.XYZ_to_RGB(xyz, "sRGB", illuminant=checker.illuminant, chromatic_adaptation_transform="CAT02")
+    return np.asarray(rgb, np.float32)
+
+
+def fit_colour_matrix(measured: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """The 3x3 matrix M with reference ~ M measured (least squares over patches (N, 3))."""
+    measured, reference = np.asarray(measured, np.float64), np.asarray(reference, np.float64)
+    if measured.shape != reference.shape or measured.shape[0] < 3:
+        raise CalibrationError("need at least three patches, measured and reference alike")
+    solution, *_ = np.linalg.lstsq(measured, reference, rcond=None)
+    return solution.T
