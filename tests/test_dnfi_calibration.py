@@ -13,7 +13,6 @@ from arlight.dnfi.calibration import (
     read_exposure_list,
     recover_response,
 )
-
 from conftest import require_shared
 
 
