@@ -42,7 +42,7 @@ def tiny_rig(tmp_path, monkeypatch):
     monkeypatch.setenv("ARLIGHT_CACHE", str(tmp_path / "cache"))
     scene = box_room(emitters=[LIGHT], virtual=[{"name": "blob", "mesh": "builtin:object", "material": "white",
                                                  "position": (1.5, 0.0, 1.5), "scale": 0.3}])
-    simulate_fisheye_rig(scene, BASE, tmp_path / "rig", frames=2, resolution=48, render=RenderSettings(spp=8))
+    simulate_fisheye_rig(scene, BASE, tmp_path / "rig", frames=2, resolution=96, render=RenderSettings(spp=8))
     return scene, read_rig(tmp_path / "rig")
 
 

@@ -13,6 +13,7 @@ from arlight.core import sh
 from arlight.core.backend import mitsuba
 from arlight.core.sampling import hammersley, sample_cosine_hemisphere, to_world
 from arlight.dnfi.codec import encode
+from arlight.dnfi.light_model import LightModel
 from arlight.dnfi.recording import read_rig
 from arlight.dnfi.server import LightServer, ServerSettings
 from arlight.eval.machine import machine_info
@@ -44,6 +45,29 @@ def path_traced_irradiance(renderer: RealityRenderer, points: np.ndarray, normal
     return np.asarray(out)
 
 
+def probes(centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Probe points (9, 3) and normals: the object's centre facing up and sideways, and four floor
+    points 0.6 m around it facing up."""
+    normals = np.array([[0, 1.0, 0], [1, 0, 0], [-1, 0, 0], [0, 0, 1], [0, 0, -1]])
+    floor = np.array([[centre[0] + dx, 0.0, centre[2] + dz] for dx, dz in ((0.6, 0), (-0.6, 0), (0, 0.6), (0, -0.6))])
+    return np.vstack([np.tile(centre, (len(normals), 1)), floor]), np.vstack([normals, np.tile([0, 1.0, 0], (4, 1))])
+
+
+def accuracy(recording, settings: ServerSettings, truth: np.ndarray, points: np.ndarray, normals: np.ndarray,
+             frames: int) -> tuple[float, list[float], float | None, LightServer, LightModel]:
+    """Median relative irradiance error of VALs + SH at the probes, per-probe errors, and the mean
+    VAL movement (mm) between consecutive frames of a static light."""
+    server = LightServer(recording.mesh, recording.cameras, recording.object_centres, settings)
+    models = [server.update(recording.images(t), float(t))[0] for t in range(frames)]
+    jitter = [np.linalg.norm(b.positions - a.positions, axis=1).mean() * 1e3 for a, b in zip(models, models[1:])
+              if a.count == b.count]
+    model = models[-1]
+    predicted = model.irradiance(points, normals) + sh.evaluate(sh.irradiance_from_radiance(model.sh[0]), normals)
+    relative = np.linalg.norm(predicted - truth, axis=1) / np.linalg.norm(truth, axis=1)
+    return float(np.median(relative)), [float(r) for r in relative], (float(np.mean(jitter)) if jitter else None), \
+        server, model
+
+
 def run(out: Path, frames: int = 3, resolution: int = 512, spp: int = 32, atlas: int = 1024) -> dict:
     """Run the benchmark; returns the figures (also written to ``out/dnfi-server.json``)."""
     scene, base_dir = builtin_scene("cornell")
@@ -51,20 +75,14 @@ def run(out: Path, frames: int = 3, resolution: int = 512, spp: int = 32, atlas:
     # static light; each time step is rendered with its own seed, so frames differ only by noise
     simulate_fisheye_rig(scene, base_dir, rig, frames, resolution, render=RenderSettings(spp=spp))
     recording = read_rig(rig)
-    server = LightServer(recording.mesh, recording.cameras, recording.object_centres, ServerSettings(atlas=atlas))
-    models = [server.update(recording.images(t), float(t))[0] for t in range(frames)]
-    jitter = [np.linalg.norm(b.positions - a.positions, axis=1).mean() * 1e3 for a, b in zip(models, models[1:])
-              if a.count == b.count]
-    model = models[-1]
-    centre = recording.object_centres[0]
-    normals = np.array([[0, 1.0, 0], [1, 0, 0], [-1, 0, 0], [0, 0, 1], [0, 0, -1]])
-    floor = np.array([[centre[0] + dx, 0.0, centre[2] + dz] for dx, dz in ((0.6, 0), (-0.6, 0), (0, 0.6), (0, -0.6))])
-    points = np.vstack([np.tile(centre, (len(normals), 1)), floor])
-    probe_normals = np.vstack([normals, np.tile([0, 1.0, 0], (len(floor), 1))])
-    predicted = model.irradiance(points, probe_normals) + sh.evaluate(sh.irradiance_from_radiance(model.sh[0]),
-                                                                      probe_normals)
+    points, probe_normals = probes(recording.object_centres[0])
     truth = path_traced_irradiance(RealityRenderer(scene, base_dir), points, probe_normals)
-    relative = np.linalg.norm(predicted - truth, axis=1) / np.linalg.norm(truth, axis=1)
+    error, per_probe, jitter, server, model = accuracy(recording, ServerSettings(atlas=atlas), truth, points,
+                                                       probe_normals, frames)
+    by_tau = {}
+    for tau in (0.3, 0.6):  # in this scene the lights hold only about 15 % of the atlas's intensity
+        e, _, j, _, _ = accuracy(recording, ServerSettings(atlas=atlas, tau=tau), truth, points, probe_normals, frames)
+        by_tau[str(tau)] = {"irradiance_rel_error": e, "val_jitter_mm": j}
     medians = server.timer.medians_ms()
     setup = ("update_atlas_geometry", "render_depth", "camera_footprints")
     per_update = [s for s in STEPS if s not in setup]
@@ -75,9 +93,10 @@ def run(out: Path, frames: int = 3, resolution: int = 512, spp: int = 32, atlas:
         "steps_ms": {k: medians[k] for k in STEPS if k in medians},
         "total_ms": float(sum(medians[k] for k in per_update if k in medians)),
         "setup_ms": float(sum(medians[s] for s in setup)),
-        "irradiance_rel_error": float(np.median(relative)),
-        "irradiance_rel_error_per_probe": [float(r) for r in relative],
-        "val_jitter_mm": float(np.mean(jitter)) if jitter else None,
+        "irradiance_rel_error": error,
+        "irradiance_rel_error_per_probe": per_probe,
+        "val_jitter_mm": jitter,
+        "other_tau": by_tau,
         "bytes_per_model": len(encode(model)),
         "vals": model.count,
     }
@@ -91,6 +110,8 @@ def table(figures: dict) -> Table:
             ("setup_ms (atlas geometry, depth maps, footprints; once)", f"{figures['setup_ms']:.0f}", ""),
             ("irradiance_rel_error (median of 9 probes)", f"{figures['irradiance_rel_error']:.1%}", "<= 10 %"),
             ("val_jitter_mm (static light)", f"{figures['val_jitter_mm']:.2f}", "<= 1"),
+            *[(f"  at tau {tau}: error / jitter mm", f"{v['irradiance_rel_error']:.1%} / {v['val_jitter_mm']:.1f}", "")
+              for tau, v in figures["other_tau"].items()],
             ("bytes_per_model", str(figures["bytes_per_model"]), "32 + 32 M + 108 K")]
     for name, ms in figures["steps_ms"].items():
         rows.append((f"  {name}", f"{ms:.1f}", ""))

@@ -10,7 +10,7 @@ import trimesh
 
 from arlight.core.mesh import TriangleMesh
 from arlight.world.mitsuba_scene import box_matrix, load_scene_mesh, rectangle_matrix, wall_piece_matrices
-from arlight.world.scene import Scene
+from arlight.world.scene import Emitter, Scene, Shape
 
 _QUAD = (np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], np.float64), np.array([[0, 1, 2], [0, 2, 3]]))
 
@@ -19,15 +19,24 @@ def _transformed(vertices: np.ndarray, faces: np.ndarray, matrix: np.ndarray) ->
     return vertices @ matrix[:3, :3].T + matrix[:3, 3], faces
 
 
+def _mounted(shape: Shape, emitter: Emitter, distance: float = 0.02) -> bool:
+    """Whether an area light lies flat on a rectangle (parallel, within ``distance`` metres): the
+    panel hides the surface behind it, so the atlas must not hold that surface as well."""
+    normal, other = np.asarray(shape.normal, np.float64), np.asarray(emitter.normal, np.float64)
+    normal, other = normal / np.linalg.norm(normal), other / np.linalg.norm(other)
+    offset = np.asarray(emitter.center) - np.asarray(shape.center)
+    return emitter.kind == "area" and np.dot(normal, other) > 0.99 and abs(np.dot(offset, normal)) < distance
+
+
 def real_scene_mesh(scene: Scene, base_dir: Path) -> TriangleMesh:
     """All real surfaces (shapes and emitters) as one mesh, faces wound so that their normals
-    point where the surfaces face (into the room for walls, outwards for furniture)."""
+    point where the surfaces face (into the room for walls, outwards for furniture). Windows
+    and light panels mounted on a rectangle are cut out of it."""
     parts: list[tuple[np.ndarray, np.ndarray]] = []
-    windows = [e for e in scene.emitters if e.kind == "window"]
     cube = trimesh.creation.box(extents=(2.0, 2.0, 2.0))
     for shape in scene.shapes:
         if shape.kind == "rectangle":
-            cut = [w for w in windows if w.wall == shape.name]
+            cut = [e for e in scene.emitters if e.wall == shape.name or (e.wall is None and _mounted(shape, e))]
             matrices = wall_piece_matrices(shape, cut) if cut else [
                 rectangle_matrix(shape.center, shape.size, shape.normal, shape.up)]
             parts += [_transformed(*_QUAD, m) for m in matrices]
