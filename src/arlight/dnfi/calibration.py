@@ -46,6 +46,25 @@ def read_exposure_list(path: str | Path) -> list[tuple[Path, float]]:
     return entries
 
 
+def exif_exposure_time(path: str | Path) -> float:
+    """Exposure time in seconds from a JPEG's EXIF (tag 33434); CalibrationError if absent."""
+    from PIL import Image
+
+    with Image.open(path) as image:
+        value = image.getexif().get_ifd(0x8769).get(33434)
+    if value is None or float(value) <= 0:
+        raise CalibrationError(f"{path}: no exposure time in the EXIF data")
+    return float(value)
+
+
+def patch_colours(image: np.ndarray, centres: np.ndarray, half: int = 1) -> np.ndarray:
+    """Mean colour (N, 3) of (2 half + 1)^2 pixel windows at patch centres (N, 2) (x, y)."""
+    out = []
+    for x, y in np.round(np.asarray(centres)).astype(int):
+        out.append(image[y - half:y + half + 1, x - half:x + half + 1].reshape(-1, image.shape[2]).mean(axis=0))
+    return np.asarray(out, np.float32)
+
+
 def load_stack(entries: list[tuple[Path, float]]) -> tuple[list[np.ndarray], np.ndarray]:
     """8-bit RGB images (H, W, 3) uint8 and exposure times (N,) float32 of a stack."""
     images = []
