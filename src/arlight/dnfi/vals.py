@@ -24,12 +24,14 @@ from arlight.dnfi.light_model import LightModel
 @dataclass(frozen=True)
 class ValSettings:
     """clusters: M (8 to 64 in the thesis); samples: importance samples; iterations: k-means
-    rounds; normal_weight: lambda in m^2 (how far two samples may be apart before a normal
+    rounds per update (warm-started from the previous centres); cold_iterations: rounds of the
+    first clustering; normal_weight: lambda in m^2 (how far two samples may be apart before a normal
     difference of 90 degrees matters as much)."""
 
     clusters: int = 16
     samples: int = 4096
     iterations: int = 20
+    cold_iterations: int = 200
     normal_weight: float = 0.25**2
 
 
@@ -96,9 +98,10 @@ def extract_vals(atlas: RadianceAtlas, direct: np.ndarray, settings: ValSettings
                                     settings.normal_weight)
     with timer.step("kmeans"):
         clusters = min(settings.clusters, len(np.unique(rows * size[1] + columns)))
-        start = previous if previous is not None and len(previous) == clusters else \
-            initial_centres(sample_features, clusters)
-        centres = kmeans(sample_features, start, settings.iterations)
+        warm = previous is not None and len(previous) == clusters
+        start = previous if warm else initial_centres(sample_features, clusters)
+        # a cold start runs to convergence, so that later frames only follow changes in the light
+        centres = kmeans(sample_features, start, settings.iterations if warm else settings.cold_iterations)
     with timer.step("integrate_clusters"):
         return _integrate(atlas, intensity, weight > 0, centres, settings), centres
 
