@@ -173,3 +173,12 @@ def test_vals_approximate_the_texel_sum_and_follow_a_moving_light():
     bright = followed.intensity.sum(1) > 0.5 * followed.intensity.sum(1).max()
     centre = np.average(followed.positions[bright], axis=0, weights=followed.intensity[bright].sum(1))
     np.testing.assert_allclose(centre, moved.position[12:16, 12:16].reshape(-1, 3).mean(0), atol=0.05)
+
+
+def test_non_finite_and_negative_values_are_rejected_even_with_a_valid_checksum(rng):
+    for field, value in (("positions", np.nan), ("intensity", np.inf), ("area", -1.0), ("sh", np.nan)):
+        model = random_model(rng, 3, 1)
+        getattr(model, field).flat[1] = value
+        with pytest.raises(LightModelError, match="non-finite|negative"):
+            decode(encode(model))
+    assert decode(encode(random_model(rng, 3, 1))).count == 3  # the normals' int16 words are not floats

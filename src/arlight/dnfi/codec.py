@@ -51,14 +51,18 @@ def octahedral_encode(normals: np.ndarray) -> np.ndarray:
 
 
 def octahedral_decode(codes: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`octahedral_encode`: (N, 2) int16 -> (N, 3) float32 unit vectors."""
-    xy = np.asarray(codes, np.float64) / 32767.0
-    z = 1.0 - np.abs(xy).sum(axis=1)
-    t = np.clip(-z, 0.0, None)
-    x = xy[:, 0] - np.where(xy[:, 0] >= 0, t, -t)
-    y = xy[:, 1] - np.where(xy[:, 1] >= 0, t, -t)
-    v = np.stack([x, y, z], axis=1)
-    return (v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-12)).astype(np.float32)
+    """Inverse of :func:`octahedral_encode`: (N, 2) int16 -> (N, 3) float32 unit vectors.
+
+    Written with few NumPy calls: clients decode every message, and for a few dozen VALs the
+    per-call overhead is the cost."""
+    v = np.empty((len(codes), 3), np.float64)
+    v[:, :2] = codes
+    v[:, :2] *= 1.0 / 32767.0
+    v[:, 2] = 1.0 - np.abs(v[:, 0]) - np.abs(v[:, 1])
+    t = np.maximum(-v[:, 2], 0.0)
+    v[:, :2] -= np.copysign(t[:, None], v[:, :2])
+    v /= np.sqrt(np.einsum("ij,ij->i", v, v))[:, None]
+    return v.astype(np.float32)
 
 
 def encode(model: LightModel) -> bytes:
@@ -100,10 +104,12 @@ def decode(data: bytes | bytearray | memoryview) -> LightModel:
         raise LightModelError("checksum mismatch: the message is corrupt")
     records = np.frombuffer(data, _VAL, count=vals, offset=HEADER.size)
     coefficients = np.frombuffer(data, "<f4", count=objects * 27, offset=HEADER.size + VAL_BYTES * vals)
-    values = [records["position"], records["intensity"], records["area"], coefficients, np.array([timestamp])]
-    if not all(np.all(np.isfinite(v)) for v in values):
+    # all float32 fields at once: a VAL is 8 words, the 4th (offset 12) holds the int16 normal
+    words = np.frombuffer(data, "<u4", count=8 * vals + 27 * objects, offset=HEADER.size)
+    floats = np.delete(words, np.arange(3, 8 * vals, 8)) if vals else words
+    if np.any((floats & 0x7F800000) == 0x7F800000) or not np.isfinite(timestamp):
         raise LightModelError("non-finite values in the message")
-    if np.any(records["area"] < 0) or np.any(records["intensity"] < 0):
+    if vals and min(records["area"].min(), records["intensity"].min()) < 0:
         raise LightModelError("negative VAL area or intensity")
     return LightModel(records["position"].copy(), octahedral_decode(records["normal"]) if vals else
                       np.zeros((0, 3), np.float32), records["intensity"].copy(), records["area"].copy(),
