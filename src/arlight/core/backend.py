@@ -102,11 +102,6 @@ def variant() -> str:
     return mitsuba().variant()
 
 
-def is_cuda() -> bool:
-    """True when the CUDA variant is active."""
-    return variant().startswith("cuda")
-
-
 @dataclass(frozen=True)
 class BackendInfo:
     """What ``arlight info`` reports about the compute backend."""

@@ -140,5 +140,3 @@ class Metal:
     def pdf(self, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
         return _lobe_pdf(wi, wo, self.exponent)
 
-
-Brdf = Lambert | BlinnPhong | Metal

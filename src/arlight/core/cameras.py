@@ -97,10 +97,6 @@ class PinholeCamera:
             self.distortion,
         )
 
-    def fov_y(self) -> float:
-        """Vertical field of view in radians (ignoring distortion)."""
-        return 2.0 * float(np.arctan2(self.height / 2.0, self.fy))
-
 
 @dataclass(frozen=True)
 class EquidistantFisheyeCamera:
@@ -132,11 +128,6 @@ class EquidistantFisheyeCamera:
         phi = np.arctan2(dy, dx)
         sin_theta = np.sin(theta)
         return np.stack([sin_theta * np.cos(phi), sin_theta * np.sin(phi), np.cos(theta)], axis=1)
-
-    def covers(self, pixels: np.ndarray) -> np.ndarray:
-        """Pixels ``(N, 2)`` inside the image circle of ``max_theta``: ``(N,)`` bool."""
-        pixels = np.asarray(pixels, np.float64)
-        return np.hypot(pixels[:, 0] - self.cx, pixels[:, 1] - self.cy) <= self.focal * self.max_theta
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,6 @@ import numpy as np
 import OpenEXR
 
 LDR_SUFFIXES = {".png", ".jpg", ".jpeg"}
-HDR_SUFFIXES = {".exr", ".hdr"}
 
 
 class ImageError(ValueError):
