@@ -182,3 +182,16 @@ def test_non_finite_and_negative_values_are_rejected_even_with_a_valid_checksum(
         with pytest.raises(LightModelError, match="non-finite|negative"):
             decode(encode(model))
     assert decode(encode(random_model(rng, 3, 1))).count == 3  # the normals' int16 words are not floats
+
+
+def test_device_assignment_gives_the_same_vals_as_numpy():
+    from arlight.dnfi.vals import TexelFeatures
+
+    atlas = floor_atlas()
+    direct, _, _ = split_atlas(atlas, tau=0.95)
+    settings = ValSettings(clusters=8)
+    on_host, _ = extract_vals(atlas, direct, settings)
+    on_device, _ = extract_vals(atlas, direct, settings, features=TexelFeatures(atlas, settings.normal_weight))
+    np.testing.assert_allclose(on_device.positions, on_host.positions, atol=1e-6)
+    np.testing.assert_allclose(on_device.intensity, on_host.intensity, rtol=1e-5)
+    np.testing.assert_allclose(on_device.area, on_host.area, rtol=1e-5)

@@ -23,7 +23,7 @@ from arlight.dnfi.atlas import RadianceAtlas
 from arlight.dnfi.atlas_builder import depth_map, dilate, footprint, project_frames, rasterise, unwrap
 from arlight.dnfi.light_model import LightModel
 from arlight.dnfi.split import intensity_threshold
-from arlight.dnfi.vals import ValSettings, extract_vals
+from arlight.dnfi.vals import TexelFeatures, ValSettings, extract_vals
 
 
 @dataclass(frozen=True)
@@ -62,6 +62,7 @@ class LightServer:
             texel = np.clip((uv * settings.atlas).astype(int), 0, settings.atlas - 1)
             self._cube_texels.append((texel, hit))
         self._projection = sh.projection_weights(settings.cube)
+        self._features = TexelFeatures(self.atlas, settings.vals.normal_weight)
 
     def update(self, images: list[np.ndarray], timestamp: float = 0.0) -> tuple[LightModel, dict]:
         """A LightModel from one HDR frame (H, W, 3) per camera, and the intermediate atlases."""
@@ -80,7 +81,7 @@ class LightServer:
         with t.step("split_atlas"):
             direct = np.where(intensity >= thresholds, radiance, 0.0).astype(np.float32)
             indirect = padded - direct
-        model, self._centres = extract_vals(atlas, direct, s.vals, self._centres, t)
+        model, self._centres = extract_vals(atlas, direct, s.vals, self._centres, t, self._features)
         with t.step("sh_projection"):
             coefficients = []
             for texel, hit in self._cube_texels:

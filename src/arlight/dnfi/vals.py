@@ -79,11 +79,50 @@ def initial_centres(features: np.ndarray, count: int, seed: int = 0) -> np.ndarr
     return np.stack(centres)
 
 
+class TexelFeatures:
+    """The features of every surface texel of a static atlas, on the device, for assigning all
+    texels to their nearest VAL centre in one kernel per frame (the centres are data, so the
+    kernel is compiled once)."""
+
+    def __init__(self, atlas: RadianceAtlas, normal_weight: float) -> None:
+        from arlight.core.backend import mitsuba
+
+        mi = mitsuba()
+        self.flat = np.flatnonzero(atlas.valid.ravel())
+        features = _features(atlas.position.reshape(-1, 3)[self.flat], atlas.normal.reshape(-1, 3)[self.flat],
+                             normal_weight).astype(np.float32)
+        self._columns = [mi.Float(features[:, d]) for d in range(features.shape[1])]
+        self.normals = atlas.normal.reshape(-1, 3)[self.flat].astype(np.float64)
+
+    def nearest(self, centres: np.ndarray) -> np.ndarray:
+        """Label (K,) of the nearest centre for each surface texel (in ``flat`` order)."""
+        import drjit as dr
+
+        from arlight.core.backend import mitsuba
+
+        mi = mitsuba()
+        data = mi.Float(np.asarray(centres, np.float32).ravel())
+        dims = len(self._columns)
+        best = dr.full(mi.Float, np.inf, dr.width(self._columns[0]))
+        label = dr.zeros(mi.UInt32, dr.width(self._columns[0]))
+        for j in range(len(centres)):
+            distance = mi.Float(0.0)
+            for d, column in enumerate(self._columns):
+                difference = column - dr.gather(mi.Float, data, mi.UInt32(j * dims + d))
+                distance += difference * difference
+            closer = distance < best
+            best = dr.select(closer, distance, best)
+            label = dr.select(closer, j, label)
+        return np.asarray(label).astype(np.int64)
+
+
 def extract_vals(atlas: RadianceAtlas, direct: np.ndarray, settings: ValSettings = ValSettings(),
-                 previous: np.ndarray | None = None, timer: StepTimer | None = None) -> tuple[LightModel, np.ndarray]:
+                 previous: np.ndarray | None = None, timer: StepTimer | None = None,
+                 features: TexelFeatures | None = None) -> tuple[LightModel, np.ndarray]:
     """VALs of the direct radiance (R, R, 3); returns the model (no SH yet) and the centres in
     feature space (M, 6), to pass as ``previous`` next frame. ``timer`` gets the steps
-    ``sampling``, ``kmeans`` and ``integrate_clusters``."""
+    ``sampling``, ``kmeans`` and ``integrate_clusters``; ``features`` (of the same atlas
+    geometry) moves the texel assignment onto the device."""
     timer = timer or StepTimer()
     with timer.step("sampling"):
         intensity = atlas.intensity(direct)
@@ -103,23 +142,38 @@ def extract_vals(atlas: RadianceAtlas, direct: np.ndarray, settings: ValSettings
         # a cold start runs to convergence, so that later frames only follow changes in the light
         centres = kmeans(sample_features, start, settings.iterations if warm else settings.cold_iterations)
     with timer.step("integrate_clusters"):
+        if features is not None:
+            return _integrate_on_device(atlas, intensity, weight > 0, centres, features), centres
         return _integrate(atlas, intensity, weight > 0, centres, settings), centres
+
+
+def _sums(label: np.ndarray, m: int, area: np.ndarray, intensity: np.ndarray, normals: np.ndarray,
+          centres: np.ndarray) -> LightModel:
+    """Per-cluster sums of intensity, area and area-weighted normal for labelled texels."""
+    def per_cluster(values: np.ndarray) -> np.ndarray:
+        return np.stack([np.bincount(label, weights=values[:, c], minlength=m) for c in range(3)], axis=1)
+
+    total_intensity = per_cluster(intensity)
+    total_area = np.bincount(label, weights=area, minlength=m)
+    normal = per_cluster(normals * area[:, None])
+    used = total_area > 0
+    normal = normal[used] / np.maximum(np.linalg.norm(normal[used], axis=1, keepdims=True), 1e-12)
+    return LightModel(centres[used, :3], normal, total_intensity[used], total_area[used])
+
+
+def _integrate_on_device(atlas: RadianceAtlas, intensity: np.ndarray, lit: np.ndarray, centres: np.ndarray,
+                         features: TexelFeatures) -> LightModel:
+    """:func:`_integrate` with the labels of all surface texels from the device (unlit texels
+    carry zero weight)."""
+    label = features.nearest(centres)
+    area = (atlas.area * lit).reshape(-1)[features.flat].astype(np.float64)
+    return _sums(label, len(centres), area, intensity.reshape(-1, 3)[features.flat].astype(np.float64),
+                 features.normals, centres)
 
 
 def _integrate(atlas: RadianceAtlas, intensity: np.ndarray, lit: np.ndarray, centres: np.ndarray,
                settings: ValSettings) -> LightModel:
     """Assign every lit texel to its nearest centre and sum intensity, area and normal per cluster."""
-    texel_features = _features(atlas.position[lit], atlas.normal[lit], settings.normal_weight)
-    label = nearest_centre(texel_features, centres)
-    area = atlas.area[lit].astype(np.float64)
-    m = len(centres)
-
-    def per_cluster(values: np.ndarray) -> np.ndarray:
-        return np.stack([np.bincount(label, weights=values[:, c], minlength=m) for c in range(3)], axis=1)
-
-    total_intensity = per_cluster(intensity[lit].astype(np.float64))
-    total_area = np.bincount(label, weights=area, minlength=m)
-    normal = per_cluster(atlas.normal[lit] * area[:, None])
-    used = total_area > 0
-    normal = normal[used] / np.maximum(np.linalg.norm(normal[used], axis=1, keepdims=True), 1e-12)
-    return LightModel(centres[used, :3], normal, total_intensity[used], total_area[used])
+    label = nearest_centre(_features(atlas.position[lit], atlas.normal[lit], settings.normal_weight), centres)
+    return _sums(label, len(centres), atlas.area[lit].astype(np.float64), intensity[lit].astype(np.float64),
+                 atlas.normal[lit].astype(np.float64), centres)
