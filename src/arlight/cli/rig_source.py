@@ -13,6 +13,7 @@ from arlight.dnfi.recording import RigRecording, read_rig
 from arlight.world.builtin_scenes import open_scene
 from arlight.world.fisheye_rig import DynamicLight, simulate_fisheye_rig
 from arlight.world.renderer import RenderSettings
+from arlight.world.scene import Scene
 
 
 class Dynamic(str, Enum):
@@ -23,6 +24,16 @@ class Dynamic(str, Enum):
     move = "move"
 
 
+def dynamic_light(scene: Scene, dynamic: Dynamic, frames: int, light: str = "") -> DynamicLight | None:
+    """The light change a simulated rig shows (None for ``none``): ``light``, or the scene's first
+    emitter, switched on or moving from frame ``frames // 2``. KeyError for an unknown light."""
+    if dynamic is Dynamic.none:
+        return None
+    name = light or scene.emitters[0].name
+    scene.emitter(name)
+    return DynamicLight(name, dynamic.value, frame=frames // 2)
+
+
 def rig_from_source(console: Console, source: str, work: Path, frames: int, resolution: int, spp: int,
                     dynamic: Dynamic = Dynamic.none, light: str = "") -> RigRecording:
     """The recording at ``source`` (a folder with rig.json), or one simulated into ``work/rig``
@@ -31,11 +42,7 @@ def rig_from_source(console: Console, source: str, work: Path, frames: int, reso
     if not (folder / "rig.json").is_file():
         scene, base_dir = open_scene(source)
         folder = work / "rig"
-        change = None
-        if dynamic is not Dynamic.none:
-            name = light or scene.emitters[0].name
-            scene.emitter(name)
-            change = DynamicLight(name, dynamic.value, frame=frames // 2)
+        change = dynamic_light(scene, dynamic, frames, light)
         with progress_bar(console, f"simulating the {scene.name} rig", frames) as advance:
             simulate_fisheye_rig(scene, base_dir, folder, frames, resolution, render=RenderSettings(spp=spp),
                                  dynamic=change, on_frame=advance)

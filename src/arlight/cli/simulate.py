@@ -11,9 +11,9 @@ from rich.console import Console
 
 from arlight.cli.options import resolution as parse_resolution
 from arlight.cli.progress import progress_bar
-from arlight.cli.rig_source import Dynamic
+from arlight.cli.rig_source import Dynamic, dynamic_light
 from arlight.world.builtin_scenes import open_scene
-from arlight.world.fisheye_rig import DynamicLight, simulate_fisheye_rig
+from arlight.world.fisheye_rig import simulate_fisheye_rig
 from arlight.world.mobile_capture import pinhole_for, simulate_mobile_capture
 from arlight.world.mobile_device import DeviceSettings
 from arlight.world.renderer import RenderSettings
@@ -58,11 +58,7 @@ def simulate(
                 index = simulate_mobile_capture(description, base_dir, out, poses, camera, render,
                                                 DeviceSettings(depth=depth.value, seed=seed), on_frame=advance)
         else:
-            change = None
-            if dynamic is not Dynamic.none:
-                name = light or description.emitters[0].name
-                description.emitter(name)
-                change = DynamicLight(name, dynamic.value, frame=frames // 2)
+            change = dynamic_light(description, dynamic, frames, light)
             with progress_bar(console, f"simulating {description.name} (fisheye rig)", frames) as advance:
                 index = simulate_fisheye_rig(description, base_dir, out, frames, width, cameras, render=render,
                                              dynamic=change, on_frame=advance)
