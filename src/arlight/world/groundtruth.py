@@ -15,7 +15,7 @@ from scipy import ndimage
 from arlight.core.cameras import Camera
 from arlight.core.colour import luminance
 from arlight.world.mobile_device import FrameState, MobileDevice
-from arlight.world.renderer import RealityRenderer, Render, RenderSettings
+from arlight.world.renderer import GBuffer, RealityRenderer, Render, RenderSettings
 from arlight.world.scene import Material, Scene, VirtualObject
 
 VIRTUAL_MATERIAL = "virtual_default"
@@ -60,9 +60,10 @@ def with_virtual_objects(scene: Scene, objects: list[VirtualObject], albedo=(0.7
     return scene.model_copy(update={"virtual_objects": objects, "materials": materials})
 
 
-def object_mask(renderer: RealityRenderer, camera: Camera, world_from_camera: np.ndarray) -> np.ndarray:
-    """1 where a virtual object is the nearest primary hit, else 0: (H, W) float32."""
-    real = renderer.gbuffer(camera, world_from_camera, "real")
+def object_mask(renderer: RealityRenderer, camera: Camera, world_from_camera: np.ndarray,
+                real: GBuffer) -> np.ndarray:
+    """1 where a virtual object is the nearest primary hit, else 0: (H, W) float32. ``real``: the
+    real scene's G-buffer from the same camera and pose."""
     virtual = renderer.gbuffer(camera, world_from_camera, "virtual")
     nearer = virtual.hit & (~real.hit | (virtual.depth <= real.depth + 1e-4))
     return nearer.astype(np.float32)
@@ -73,6 +74,6 @@ def augmentation_truth(scene: Scene, base_dir: Path, camera: Camera, world_from_
     """Ground truth of ``scene``'s virtual objects inserted into one frame (see the module docstring)."""
     renderer = RealityRenderer(scene, base_dir)
     without, with_object, delta, delta_noise = renderer.render_difference(camera, world_from_camera, settings)
-    mask = object_mask(renderer, camera, world_from_camera)
+    mask = object_mask(renderer, camera, world_from_camera, without.gbuffer)
     augmented, _ = device.capture_colour(with_object.radiance, state, noise=False)
     return AugmentationTruth(without, with_object, mask, delta, delta_noise, augmented)
