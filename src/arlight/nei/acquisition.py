@@ -98,7 +98,8 @@ class AcquisitionPipeline:
         with t.step("get_colour_image"):
             # average in linear light (averaging encoded values would bias dark, and the bias compounds
             # from frame to frame through the reference), then re-encode for the pair selection
-            linear = cv2.resize(gamma_to_linear(frame.colour_ldr, s.gamma), s.gbuffer, interpolation=cv2.INTER_AREA)
+            full = gamma_to_linear(frame.colour_ldr, s.gamma)
+            linear = cv2.resize(full, s.gbuffer, interpolation=cv2.INTER_AREA)
             small = linear_to_gamma(linear, s.gamma)
         with t.step("gbuffer_splat"):
             buffer = splat(self.gcamera, frame.world_from_camera, self.grid)
@@ -110,13 +111,15 @@ class AcquisitionPipeline:
             corrected = apply_transform(linear, compensation.C)
         result = FrameResult(compensation, filled)
         if frame.has_depth and compensation.status == "ok":
-            self._fuse(frame, result)
+            self._fuse(frame, result, full, linear)
         with t.step("apply_ct_inverse"):
             result.feedback = apply_transform(filled.radiance, compensation.C_inverse)
         self.last_corrected = corrected
         return result
 
-    def _fuse(self, frame: Frame, result: FrameResult) -> None:
+    def _fuse(self, frame: Frame, result: FrameResult, full: np.ndarray, linear: np.ndarray) -> None:
+        """Add the frame's depth samples; ``full`` and ``linear`` are its linear colours at capture
+        and at G-buffer resolution."""
         t, s = self.timer, self.settings
         camera, samples, normal_settings = self._samples(frame)
         result.samples_in = len(samples)
@@ -135,11 +138,12 @@ class AcquisitionPipeline:
             # a sample's colour: the linear frame at the samples' resolution, box-filtered over 3x3
             # pixels (a single pixel's noise would make the next frames' reference noisy, and the pair
             # selection's filters turn a noisy reference into a biased one)
-            linear = cv2.resize(gamma_to_linear(frame.colour_ldr, s.gamma), (camera.width, camera.height),
-                                interpolation=cv2.INTER_AREA)
-            linear = cv2.blur(linear, (3, 3))
+            source = linear if camera is self.gcamera else full
+            if source.shape[:2] != (camera.height, camera.width):
+                source = cv2.resize(source, (camera.width, camera.height), interpolation=cv2.INTER_AREA)
+            source = cv2.blur(source, (3, 3))
             at = np.clip(np.round(samples[good, :2]).astype(np.int64), 0, [camera.width - 1, camera.height - 1])
-            radiance = apply_transform(linear[at[:, 1], at[:, 0]], result.compensation.C)
+            radiance = apply_transform(source[at[:, 1], at[:, 0]], result.compensation.C)
             facing = np.abs(np.sum(normals.normals[good] * rays, axis=1))
             confidence = (normals.neighbours[good] / normal_settings.k * facing).astype(np.float32)
             result.added = self.grid.add(world, world_normals, radiance, confidence)
