@@ -66,22 +66,18 @@ def _start_server(port: int, token: str, seconds: float, start_sequence: int = 0
 async def _measure(count: int, seconds: float) -> dict:
     port, token = _free_port(), secrets.token_hex(8)
     latencies: list[float] = []
-    stale = [0]
-    clients = []
 
-    def record(client_index: int):
-        def on_model(model: LightModel, arrived: float) -> None:
-            latencies.append((arrived - model.timestamp) * 1e3)
-        return on_model
+    def on_model(model: LightModel, arrived: float) -> None:
+        latencies.append((arrived - model.timestamp) * 1e3)
 
     process, report = _start_server(port, token, seconds + 1.0)
-    clients = [LightModelClient(f"ws://127.0.0.1:{port}", token, on_model=record(i)) for i in range(count)]
+    clients = [LightModelClient(f"ws://127.0.0.1:{port}", token, on_model=on_model) for _ in range(count)]
     tasks = [asyncio.create_task(c.run()) for c in clients]
     while not report.qsize():
         await asyncio.sleep(0.1)
     _, published, cpu, wall = report.get()
     newest = max((c.latest.sequence for c in clients if c.latest is not None), default=-1)
-    stale[0] = sum(1 for c in clients if c.latest is None or c.latest.sequence < newest)
+    stale = sum(1 for c in clients if c.latest is None or c.latest.sequence < newest)
     for c in clients:
         c.stop()
     await asyncio.gather(*tasks)
@@ -89,7 +85,7 @@ async def _measure(count: int, seconds: float) -> dict:
     settled = np.asarray(latencies[len(latencies) // 10:])  # leave out connection start-up
     return {"clients": count, "p50_ms": float(np.percentile(settled, 50)), "p99_ms": float(np.percentile(settled, 99)),
             "published": published, "received": sum(c.received for c in clients),
-            "missed": sum(c.missed for c in clients), "stale_at_end": stale[0],
+            "missed": sum(c.missed for c in clients), "stale_at_end": stale,
             "server_cpu_percent": 100.0 * cpu / wall}
 
 

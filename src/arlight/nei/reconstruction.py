@@ -10,6 +10,7 @@ G-buffer resolution).
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,11 +46,10 @@ def reconstruct(capture: Capture, settings: AcquisitionSettings = AcquisitionSet
     pipeline = AcquisitionPipeline(capture.camera, settings)
     results, frame_ms, depth_frames = [], [], []
     for frame in capture.frames(on_frame=on_frame):
-        before = sum(sum(pipeline.timer.samples_ms(s)) for s in pipeline.timer.steps) if pipeline.timer.steps else 0.0
+        start = time.perf_counter()
         result = pipeline.process(frame)
-        after = sum(sum(pipeline.timer.samples_ms(s)) for s in pipeline.timer.steps)
+        frame_ms.append((time.perf_counter() - start) * 1e3)
         results.append(result)
-        frame_ms.append(after - before)
         depth_frames.append(frame.has_depth)
         if on_result is not None:
             on_result(frame.index, result, pipeline)
