@@ -118,9 +118,10 @@ class HashGrid:
 
         mi = mitsuba()
         index = self.occupied_indices()
+        if dr.width(index) == 0:
+            empty = np.zeros((0, 3), np.float32)
+            return PointCloud(empty, empty.copy(), empty.copy(), np.zeros(0, np.float32))
         positions, normals, radiance = self.gather(index)
         confidence = dr.gather(mi.Float, self.confidence, index)
-        return PointCloud(np.asarray(positions).T.copy() if dr.width(index) else np.zeros((0, 3), np.float32),
-                          np.asarray(normals).T.copy() if dr.width(index) else np.zeros((0, 3), np.float32),
-                          np.asarray(radiance).T.copy() if dr.width(index) else np.zeros((0, 3), np.float32),
+        return PointCloud(np.asarray(positions).T.copy(), np.asarray(normals).T.copy(), np.asarray(radiance).T.copy(),
                           np.asarray(confidence).copy())
