@@ -12,6 +12,16 @@ from typing import Literal
 import numpy as np
 
 
+def compose_difference(camera: np.ndarray, object_radiance: np.ndarray, delta: np.ndarray,
+                       coverage: np.ndarray) -> np.ndarray:
+    """L_f = m L_{r+v} + (1 - m)(L_c + delta) for images ``(H, W, 3)`` and coverage m ``(H, W)``
+    in [0, 1]: the difference form of eq. 4.4 when the difference delta = L_{r+v} - L_r is
+    estimated directly (thesis eq. 7.8). Clamped at 0. Returns float32."""
+    m = np.clip(np.asarray(coverage, np.float32), 0.0, 1.0)[..., None]
+    result = m * np.asarray(object_radiance, np.float32) + (1.0 - m) * (np.asarray(camera, np.float32) + delta)
+    return np.maximum(result, 0.0).astype(np.float32)
+
+
 def differential_compose(
     camera: np.ndarray,
     with_object: np.ndarray,
@@ -38,11 +48,9 @@ def differential_compose(
     if coverage.shape != camera.shape[:2]:
         raise ValueError(f"mask is {coverage.shape}, images are {camera.shape[:2]}")
     if mode == "difference":
-        background = camera + (with_object - without_object)
-    elif mode == "ratio":
+        return compose_difference(camera, with_object, with_object - without_object, coverage)
+    if mode == "ratio":
         safe = without_object >= epsilon
         background = np.where(safe, camera * with_object / np.where(safe, without_object, 1.0), camera)
-    else:
-        raise ValueError(f"unknown composition mode {mode!r}: use 'difference' or 'ratio'")
-    coverage = coverage[..., None]
-    return np.maximum(coverage * with_object + (1.0 - coverage) * background, 0.0).astype(np.float32)
+        return compose_difference(background, with_object, np.zeros_like(background), coverage)
+    raise ValueError(f"unknown composition mode {mode!r}: use 'difference' or 'ratio'")

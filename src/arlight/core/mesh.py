@@ -55,8 +55,9 @@ class TriangleMesh:
         faces = self.faces if np.linalg.det(matrix[:3, :3]) > 0 else self.faces[:, ::-1].copy()
         return TriangleMesh(vertices.astype(np.float32), faces, None if normals is None else normals.astype(np.float32))
 
-    def placed(self, position: np.ndarray, scale: float = 1.0, rotate_y_deg: float = 0.0) -> "TriangleMesh":
-        """Place the mesh: bottom centre of its box moved to ``position`` (3,), scaled, rotated about +y."""
+    def placement(self, position: np.ndarray, scale: float = 1.0, rotate_y_deg: float = 0.0) -> np.ndarray:
+        """The 4x4 transform that moves the bottom centre of the mesh's box to ``position`` (3,),
+        scales it uniformly by ``scale`` and rotates it by ``rotate_y_deg`` about +y."""
         box = self.bounds
         bottom = np.array([(box[0, 0] + box[1, 0]) / 2, box[0, 1], (box[0, 2] + box[1, 2]) / 2])
         angle = np.radians(rotate_y_deg)
@@ -64,7 +65,11 @@ class TriangleMesh:
         matrix = np.eye(4)
         matrix[:3, :3] = scale * rotation
         matrix[:3, 3] = np.asarray(position, np.float64) - matrix[:3, :3] @ bottom
-        return self.transformed(matrix)
+        return matrix
+
+    def placed(self, position: np.ndarray, scale: float = 1.0, rotate_y_deg: float = 0.0) -> "TriangleMesh":
+        """Place the mesh by :meth:`placement`."""
+        return self.transformed(self.placement(position, scale, rotate_y_deg))
 
     def is_watertight(self) -> bool:
         """Whether every edge is shared by exactly two faces with consistent winding (trimesh)."""

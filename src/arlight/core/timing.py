@@ -34,6 +34,12 @@ class StepTimer:
         """Record one occurrence of ``name`` that took ``seconds``."""
         self._durations.setdefault(name, []).append(seconds)
 
+    def add_totals(self, other: "StepTimer") -> None:
+        """Record one occurrence per step of ``other``, lasting the sum of its occurrences there
+        (a frame timed step by step, its repeated steps counted once per frame)."""
+        for name, durations in other._durations.items():
+            self.add(name, float(sum(durations)))
+
     @property
     def steps(self) -> list[str]:
         return list(self._durations)

@@ -92,8 +92,11 @@ class AcquisitionPipeline:
         return self.gcamera, np.column_stack([columns, rows, depth[rows, columns]]).astype(np.float32), \
             self.settings.dense_normals
 
-    def process(self, frame: Frame) -> FrameResult:
-        """Run the pipeline on one frame (timed step by step into :attr:`timer`)."""
+    def compensate(self, frame: Frame) -> tuple[FrameCompensation, SplatBuffer, np.ndarray, np.ndarray, np.ndarray]:
+        """The colour steps of one frame: splat the cloud into the G-buffer, fill it, estimate C_t
+        and correct the frame. Returns (compensation, filled G-buffer, the frame's linear colours
+        at capture and at G-buffer resolution, and corrected into reference space (H, W, 3) at
+        G-buffer resolution)."""
         t, s = self.timer, self.settings
         with t.step("get_colour_image"):
             # average in linear light (averaging encoded values would bias dark, and the bias compounds
@@ -109,12 +112,17 @@ class AcquisitionPipeline:
             compensation = self.compensator.update(frame.index, small, filled.radiance, filled.coverage)
         with t.step("apply_ct"):
             corrected = apply_transform(linear, compensation.C)
+        self.last_corrected = corrected
+        return compensation, filled, full, linear, corrected
+
+    def process(self, frame: Frame) -> FrameResult:
+        """Run the pipeline on one frame (timed step by step into :attr:`timer`)."""
+        compensation, filled, full, linear, _ = self.compensate(frame)
         result = FrameResult(compensation, filled)
         if frame.has_depth and compensation.status == "ok":
             self._fuse(frame, result, full, linear)
-        with t.step("apply_ct_inverse"):
+        with self.timer.step("apply_ct_inverse"):
             result.feedback = apply_transform(filled.radiance, compensation.C_inverse)
-        self.last_corrected = corrected
         return result
 
     def _fuse(self, frame: Frame, result: FrameResult, full: np.ndarray, linear: np.ndarray) -> None:

@@ -44,6 +44,14 @@ class HashGrid:
         self._rng = np.random.default_rng(seed)
         self._index = None  # compacted occupied slots, valid until the next add or removal
 
+    @classmethod
+    def from_cloud(cls, cloud: PointCloud, capacity: int = 1 << 22, cell_size: float = 0.005) -> "HashGrid":
+        """A grid holding a stored point cloud (for example a reconstruction's ``points.ply``)."""
+        grid = cls(max(capacity, 2 * len(cloud)), cell_size)
+        if len(cloud):
+            grid.add(cloud.positions, cloud.normals, cloud.radiance, cloud.confidence)
+        return grid
+
     def __len__(self) -> int:
         return int(self._occupied.sum())
 

@@ -1,4 +1,5 @@
-"""Smooth handheld camera paths: an orbit around a point of interest with a hand's slow shake."""
+"""Smooth handheld camera paths: an orbit around a point of interest with a hand's slow shake, and
+a scan of the whole room for environment acquisition."""
 
 from __future__ import annotations
 
@@ -55,3 +56,40 @@ def default_orbit(scene: Scene, seed: int = 0) -> Orbit:
     margin = np.minimum(target - low, high - target)[[0, 2]].min()
     radius = float(np.clip(margin - 0.3, 0.6, 1.8))
     return Orbit(target=tuple(target), radius=radius, height=float(min(target[1] + 0.7, high[1] - 0.4)), seed=seed)
+
+
+@dataclass(frozen=True)
+class RoomScan:
+    """Environment acquisition (thesis section 7.6.1): the user walks a circle of ``radius``
+    metres around ``centre`` (3,) at eye ``height``, facing outwards, and tilts the device
+    between ``pitch_deg`` (down, up) degrees three times a turn, so that walls, floor and
+    ceiling are all seen. ``shake_m``: amplitude of the hand's tremor."""
+
+    centre: tuple[float, float, float]
+    radius: float = 0.8
+    height: float = 1.5
+    pitch_deg: tuple[float, float] = (-50.0, 60.0)
+    shake_m: float = 0.01
+    seed: int = 0
+
+    def poses(self, count: int) -> np.ndarray:
+        """``count`` world_from_camera poses ``(count, 4, 4)`` along one turn (OpenCV axes)."""
+        rng = np.random.default_rng(self.seed)
+        t = np.linspace(0.0, 1.0, count, endpoint=False)
+        walk = 2 * np.pi * t
+        low, high = np.radians(self.pitch_deg)
+        pitch = (low + high) / 2 + (high - low) / 2 * np.sin(3 * walk)
+        centre = np.asarray(self.centre, np.float64)
+        eyes = np.stack([centre[0] + self.radius * np.cos(walk), np.full(count, self.height),
+                         centre[2] + self.radius * np.sin(walk)], axis=1)
+        eyes += self.shake_m * rng.standard_normal((count, 3))
+        outwards = np.stack([np.cos(walk) * np.cos(pitch), np.sin(pitch), np.sin(walk) * np.cos(pitch)], axis=1)
+        return np.stack([look_at(eye, eye + direction) for eye, direction in zip(eyes, outwards)])
+
+
+def default_scan(scene: Scene, seed: int = 0) -> RoomScan:
+    """A scan from the middle of the room, its circle a fifth of the room's smaller side."""
+    low, high = np.asarray(scene.room_min), np.asarray(scene.room_max)
+    centre = (low + high) / 2
+    return RoomScan(centre=tuple(centre), radius=float(np.min((high - low)[[0, 2]]) / 5),
+                    height=float(min(1.5, high[1] - 0.3)), seed=seed)

@@ -1,0 +1,163 @@
+"""Augmenting a capture with a virtual object (thesis sections 7.4 to 7.6, table 7.2, figures 7.6,
+7.9 and 7.11): per frame, compensate the camera's colours against the splatted point cloud,
+render the object, estimate the real surfaces' materials where the object can change them,
+render the differential background, compose in reference space and map back into the camera's
+colours with C_t^-1.
+
+The environment representation answers every query: ``em`` (environment map of a distance
+impostor at the object's centre; material estimation uses impostor tracing, as EM cannot
+serve it), ``dit`` (distance impostor tracing) or ``vct`` (voxel cone tracing of the scene's
+volume). ``progressive`` passes re-render the object, materials and difference with new seeds
+and sub-pixel jitter and average them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from arlight.capture.frame import Frame
+from arlight.core.cameras import pixel_grid
+from arlight.core.colour import linear_to_gamma
+from arlight.core.composition import compose_difference
+from arlight.core.pointcloud_io import PointCloud
+from arlight.core.pose import transform_directions
+from arlight.core.timing import StepTimer
+from arlight.nei.acquisition import AcquisitionPipeline, AcquisitionSettings
+from arlight.nei.compensation import FrameCompensation, apply_transform
+from arlight.nei.cone_tracing import VoxelConeTracer
+from arlight.nei.differential_background import DifferentialPlan
+from arlight.nei.distance_impostor import DistanceImpostor
+from arlight.nei.environment_map import EnvironmentMapQuery
+from arlight.nei.hash_grid import HashGrid
+from arlight.nei.impostor_tracing import ImpostorTracer
+from arlight.nei.material_estimation import estimate_reflectance
+from arlight.nei.object_shading import shade_object
+from arlight.nei.quality import PRESETS, Quality
+from arlight.nei.scene_volume import SceneVolume
+from arlight.nei.virtual_object import VirtualObject
+
+Method = Literal["em", "dit", "vct"]
+METHODS = ("em", "dit", "vct")
+FRAME_STEPS = ("update_ct", "apply_ct", "gbuffer_splat", "push_pull", "render_object", "material_estimation",
+               "differential_background", "apply_ct_inverse", "compose")
+
+
+@dataclass(frozen=True)
+class AugmentSettings:
+    """method: em, dit or vct; quality: a :mod:`arlight.nei.quality` preset; impostor_resolution:
+    texels per cube face; volume_resolution: scene voxels along the room's longest side;
+    progressive: passes averaged per frame; offset: metres rays start off real surfaces;
+    acquisition: the G-buffer size and the colour compensation."""
+
+    method: Method = "dit"
+    quality: Quality = PRESETS["med"]
+    impostor_resolution: int = 256
+    volume_resolution: int = 256
+    progressive: int = 1
+    offset: float = 0.01
+    acquisition: AcquisitionSettings = field(default_factory=AcquisitionSettings)
+
+
+@dataclass
+class AugmentedFrame:
+    """One augmented frame at G-buffer resolution. augmented: (H, W, 3) in the camera's encoded
+    colours, [0, 1]; in reference space (linear): augmented_reference, corrected (the camera
+    frame, L_c), delta (the differential background), object_radiance (0 off the object);
+    coverage: (H, W) the object's pixel coverage in [0, 1]; reflectance: (H, W, 3), estimated
+    where the object can change the background, NaN elsewhere."""
+
+    index: int
+    augmented: np.ndarray
+    augmented_reference: np.ndarray
+    corrected: np.ndarray
+    delta: np.ndarray
+    object_radiance: np.ndarray
+    coverage: np.ndarray
+    reflectance: np.ndarray
+    compensation: FrameCompensation
+
+
+class Augmenter:
+    """Renders ``obj`` into the frames of a capture whose environment is ``cloud`` (a
+    reconstruction's point cloud, reference space) seen by ``camera``."""
+
+    def __init__(self, cloud: PointCloud, camera, obj: VirtualObject, settings: AugmentSettings = AugmentSettings(),
+                 timer: StepTimer | None = None) -> None:
+        if settings.method not in METHODS:
+            raise ValueError(f"unknown method {settings.method!r}: use {', '.join(METHODS)}")
+        self.settings, self.obj = settings, obj
+        self.timer = timer or StepTimer()
+        self.pipeline = AcquisitionPipeline(camera, settings.acquisition, self.timer)
+        self.pipeline.grid = HashGrid.from_cloud(cloud, cell_size=settings.acquisition.cell_size)
+        self.gcamera = self.pipeline.gcamera
+        with self.timer.step("build_representation"):
+            if settings.method == "vct":
+                self.environment = VoxelConeTracer(SceneVolume.build(cloud, settings.volume_resolution))
+                self.material_environment = self.environment
+            else:
+                impostor = DistanceImpostor.build(self.pipeline.grid, obj.centre, settings.impostor_resolution)
+                tracer = ImpostorTracer(impostor)
+                self.environment = EnvironmentMapQuery(impostor) if settings.method == "em" else tracer
+                self.material_environment = tracer
+        self._rays = self.gcamera.unproject(pixel_grid(self.gcamera.width, self.gcamera.height))
+
+    def render(self, frame: Frame) -> AugmentedFrame:
+        """Augment one frame; its steps are timed into :attr:`timer`, once per frame each."""
+        frame_timer = self.pipeline.timer = StepTimer()
+        try:
+            return self._render(frame, frame_timer)
+        finally:
+            self.timer.add_totals(frame_timer)
+
+    def _render(self, frame: Frame, t: StepTimer) -> AugmentedFrame:
+        s, q = self.settings, self.settings.quality
+        compensation, gbuffer, _, _, corrected = self.pipeline.compensate(frame)
+        h, w = gbuffer.depth.shape
+        pose = frame.world_from_camera
+        depth = gbuffer.depth.ravel().astype(np.float64)
+        rays = transform_directions(pose, self._rays)
+        positions = pose[:3, 3] + rays * (depth / self._rays[:, 2])[:, None]
+        normals = gbuffer.normal.reshape(-1, 3).astype(np.float64)
+        normals = np.where(np.sum(normals * rays, axis=1, keepdims=True) > 0, -normals, normals)
+        observed = corrected.reshape(-1, 3)
+        rng = np.random.default_rng(frame.index)
+        object_sum, coverage_sum = np.zeros((h * w, 3)), np.zeros(h * w)
+        delta_sum, background_passes = np.zeros((h * w, 3)), np.zeros(h * w)
+        reflectance = np.full((h * w, 3), np.nan)
+        for sweep in range(s.progressive):
+            seed = (frame.index * 1009 + sweep) * 4
+            jitter = (0.0, 0.0) if s.progressive == 1 else tuple(rng.uniform(-0.5, 0.5, 2))
+            with t.step("render_object"):
+                hits = self.obj.primary(self.gcamera, pose, gbuffer.depth, jitter)
+                mask = hits.mask.ravel()
+                object_sum[mask] += shade_object(self.obj, hits, self.environment, q.object_samples, q.self_shadow,
+                                                 seed)
+                coverage_sum += mask
+            background = np.flatnonzero(~mask & (depth > 0))
+            with t.step("differential_background"):
+                plan = DifferentialPlan.draw(positions[background], normals[background], self.obj.volume,
+                                             q.differential_samples, q.cache, seed + 1, s.offset)
+            affected = plan.affected
+            with t.step("material_estimation"):
+                rho = np.zeros((len(background), 3))
+                rho[affected] = estimate_reflectance(positions[background][affected], normals[background][affected],
+                                                     observed[background][affected], self.material_environment,
+                                                     q.material_samples, seed + 2, s.offset)
+            with t.step("differential_background"):
+                delta_sum[background] += plan.trace(rho, self.obj.volume, self.environment, seed + 3)
+                background_passes[background] += 1
+            reflectance[background[affected]] = rho[affected]
+        with t.step("compose"):
+            coverage = (coverage_sum / s.progressive).reshape(h, w)
+            object_radiance = (object_sum / np.maximum(coverage_sum, 1)[:, None]).reshape(h, w, 3)
+            delta = (delta_sum / np.maximum(background_passes, 1)[:, None]).reshape(h, w, 3)
+            augmented_reference = compose_difference(corrected, object_radiance, delta, coverage)
+        with t.step("apply_ct_inverse"):
+            camera_linear = apply_transform(augmented_reference, compensation.C_inverse)
+            augmented = linear_to_gamma(np.clip(camera_linear, 0.0, 1.0), s.acquisition.gamma)
+        return AugmentedFrame(frame.index, augmented, augmented_reference, corrected, delta.astype(np.float32),
+                              object_radiance.astype(np.float32), coverage.astype(np.float32),
+                              reflectance.reshape(h, w, 3).astype(np.float32), compensation)

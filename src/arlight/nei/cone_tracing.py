@@ -1,0 +1,69 @@
+"""Voxel cone tracing (VCT, Crassin et al. 2011; thesis sections 7.4.1 and 7.4.5) through the
+scene's :class:`~arlight.nei.scene_volume.SceneVolume`.
+
+A cone marches front to back from ``start_voxels`` voxels past its origin; at distance t its
+diameter is that of its solid angle (at least one voxel), it reads the mip level whose voxels
+are that wide, steps half a diameter, and composites ``C += (1 - A) a' c, A += (1 - A) a'``
+with the opacity a' corrected for the step length. It stops when A exceeds ``opaque`` or the
+cone leaves the volume. The radiance returned is C / A (what the cone saw, normalised), the
+distance the t where A first passed 1/2.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from arlight.core.backend import mitsuba
+from arlight.nei.environment_query import QueryResult, cone_diameter
+from arlight.nei.scene_volume import SceneVolume
+
+
+class VoxelConeTracer:
+    """VCT through ``volume``; start_voxels: offset from the origin against self-occlusion;
+    opaque: accumulated opacity at which a cone stops."""
+
+    name = "vct"
+
+    def __init__(self, volume: SceneVolume, start_voxels: float = 2.0, opaque: float = 0.95) -> None:
+        self.volume, self.start_voxels, self.opaque = volume, start_voxels, opaque
+
+    def query(self, origins, directions, solid_angle) -> QueryResult:
+        mi = mitsuba()
+        import drjit as dr
+
+        v = self.volume
+        voxel = float(v.voxel)
+        inv_voxel = 1.0 / voxel
+        low = [float(x) for x in v.origin]
+        extent = [float(n) for n in v.shape]
+        t_max = float(np.linalg.norm(np.array(v.shape) * voxel))
+        pyramid = v.pyramid
+        n = dr.width(directions)
+
+        def inside(p):
+            ok = mi.Bool(True)
+            for axis in range(3):
+                ok &= (p[axis] >= 0.0) & (p[axis] < extent[axis])
+            return ok
+
+        def cond(t, colour, alpha, hit_t):
+            p = mi.Point3f(*[(origins[a] + directions[a] * t - low[a]) * inv_voxel for a in range(3)])
+            return (alpha < self.opaque) & (t < t_max) & inside(p)
+
+        def body(t, colour, alpha, hit_t):
+            p = mi.Point3f(*[(origins[a] + directions[a] * t - low[a]) * inv_voxel for a in range(3)])
+            diameter = dr.maximum(cone_diameter(solid_angle, t), voxel)
+            level = dr.log2(diameter * inv_voxel)
+            r, g, b, a = pyramid.sample(p, level)
+            corrected = 1.0 - dr.sqrt(dr.maximum(1.0 - a, 0.0))  # opacity of a half-diameter step
+            weight = (1.0 - alpha) * corrected
+            colour = colour + mi.Color3f(r, g, b) * (weight / dr.maximum(a, 1e-6))
+            alpha = alpha + weight
+            hit_t = dr.select((hit_t == np.inf) & (alpha >= 0.5), t, hit_t)
+            return t + 0.5 * diameter, colour, alpha, hit_t
+
+        state = (mi.Float(self.start_voxels * voxel) + dr.zeros(mi.Float, n), dr.zeros(mi.Color3f, n),
+                 dr.zeros(mi.Float, n), dr.full(mi.Float, np.inf, n))
+        _, colour, alpha, hit_t = dr.while_loop(state, cond, body, labels=("t", "colour", "alpha", "hit_t"),
+                                                label="voxel cone tracing")
+        return QueryResult(colour / dr.maximum(alpha, 1e-6), hit_t, alpha > 0.0)

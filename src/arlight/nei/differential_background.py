@@ -1,0 +1,94 @@
+"""The differential background (thesis eq. 7.8, figure 7.8, eq. 7.7, section 7.5.1): how much the
+virtual object changes the light a real Lambertian surface reflects,
+
+    Delta L(x) ~ (1 + |Hb| / |Ha|) rho / N  sum over w_i in Ha of  Delta L(x, w_i).
+
+N cosine-distributed candidates per pixel are tested against the object's bounding box; those
+that miss it (set F, ray 1) contribute nothing and are never traced. Of the hits H, at most
+``cache`` (|Ha|) are traced (the first ones drawn: candidates are independent and identically
+distributed, so that is a uniformly random subset); the rest (Hb) are accounted for by the
+factor |H| / |Ha|. A traced cone looks up the environment (radiance L_r and the distance d_r of
+the real surface it meets) and marches the object's volume up to d_r (a nearer real surface
+hides the object: ray 3). Where it meets the object (ray 2), the object's radiance L_v comes
+from one diffuse bounce into the environment; Delta L(x, w) = (1 - alpha)(L_v - L_r), alpha the
+transmittance through the object.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from arlight.core.backend import mitsuba
+from arlight.nei import device_arrays
+from arlight.nei.environment_query import EnvironmentQuery, cone_solid_angle
+from arlight.nei.object_volume import ObjectVolume
+from arlight.nei.surface_sampling import cosine_directions, lane_rng
+
+
+@dataclass
+class DifferentialPlan:
+    """The candidates of P surface points: origins, directions, solid angles (device, P N lanes);
+    hits ``(P,)`` int, |H| per point; chosen: lanes to trace (int64, sorted), at most ``cache``
+    per point."""
+
+    samples: int
+    cache: int
+    origins: object
+    directions: object
+    solid_angle: object
+    hits: np.ndarray
+    chosen: np.ndarray
+
+    @classmethod
+    def draw(cls, positions: np.ndarray, normals: np.ndarray, volume: ObjectVolume, samples: int, cache: int,
+             seed: int = 0, offset: float = 0.01) -> "DifferentialPlan":
+        """Draw ``samples`` candidates per point (positions, unit normals ``(P, 3)``) and select the
+        traced ones; ``cache`` >= ``samples`` traces every hit (the plain estimator of eq. 7.8)."""
+        mi = mitsuba()
+        import drjit as dr
+
+        count = len(positions)
+        lanes = count * samples
+        owner = dr.arange(mi.UInt32, lanes) // samples
+        n = dr.gather(mi.Vector3f, device_arrays.vectors(normals), owner)
+        origins = dr.gather(mi.Point3f, device_arrays.points(positions), owner) + n * offset
+        directions, pdf = cosine_directions(n, lane_rng(lanes, seed))
+        _, _, in_box = volume.box_interval(origins, directions)
+        solid_angle = cone_solid_angle(pdf, samples)
+        dr.eval(origins, directions, solid_angle, in_box)
+        box = np.asarray(in_box).reshape(count, samples)
+        rank = np.cumsum(box, axis=1)
+        chosen = np.flatnonzero(box & (rank <= cache))
+        return cls(samples, cache, origins, directions, solid_angle, box.sum(axis=1), chosen)
+
+    @property
+    def affected(self) -> np.ndarray:
+        """Points with at least one candidate in the object's box: (P,) bool."""
+        return self.hits > 0
+
+    def trace(self, reflectance: np.ndarray, volume: ObjectVolume, environment: EnvironmentQuery,
+              seed: int = 0) -> np.ndarray:
+        """Delta L ``(P, 3)`` (reference space) given the reflectance ``(P, 3)`` of the points
+        (only rows of :attr:`affected` points are read)."""
+        mi = mitsuba()
+
+        count = len(self.hits)
+        delta = np.zeros((count, 3))
+        if len(self.chosen) == 0:
+            return delta
+        index = mi.UInt32(self.chosen.astype(np.uint32))
+        o, w, cone = (device_arrays.take(a, index) for a in (self.origins, self.directions, self.solid_angle))
+        real = environment.query(o, w, cone)
+        hit = volume.march(o, w, cone, t_limit=real.distance)
+        bounce_directions, bounce_pdf = cosine_directions(hit.normal, lane_rng(len(self.chosen), seed))
+        bounce = environment.query(hit.position + hit.normal * volume.voxel, bounce_directions,
+                                   cone_solid_angle(bounce_pdf, 1))
+        change = (1.0 - hit.transmittance) * (hit.albedo * bounce.radiance - real.radiance)
+        per_lane = device_arrays.host(change)
+        owner = self.chosen // self.samples
+        sums = np.stack([np.bincount(owner, per_lane[:, c], minlength=count) for c in range(3)], axis=1)
+        traced = np.minimum(self.hits, self.cache)
+        weight = np.where(traced > 0, self.hits / np.maximum(traced, 1), 0.0)
+        return reflectance * sums * (weight / self.samples)[:, None]

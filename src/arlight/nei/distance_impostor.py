@@ -1,0 +1,148 @@
+"""The distance impostor (thesis section 7.4.1): a cube map of radiance and distance around a
+centre close to the virtual object, made by splatting the point cloud like the G-buffer, with
+mip levels of radiance for cone lookups. Faces and texels follow :mod:`arlight.core.cubemap`.
+
+Each face is splatted as a 90-degree pinhole camera whose pixels are the face's texels; holes
+are filled by push-pull per face. Distance is Euclidean, metres from the centre.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from arlight.core.backend import mitsuba
+from arlight.core.cameras import PinholeCamera
+from arlight.core.pose import world_from_camera
+from arlight.nei.hash_grid import HashGrid
+from arlight.nei.splatting import splat
+
+# camera axes (right = +s, down = +t, forward = the face's axis) of each face, columns of the rotation
+FACE_AXES = (
+    ((0, 0, -1), (0, -1, 0), (1, 0, 0)),
+    ((0, 0, 1), (0, -1, 0), (-1, 0, 0)),
+    ((1, 0, 0), (0, 0, 1), (0, 1, 0)),
+    ((1, 0, 0), (0, 0, -1), (0, -1, 0)),
+    ((1, 0, 0), (0, -1, 0), (0, 0, 1)),
+    ((-1, 0, 0), (0, -1, 0), (0, 0, -1)),
+)
+
+
+def face_camera(resolution: int) -> PinholeCamera:
+    """The 90-degree pinhole camera whose pixel centres are a face's texel centres."""
+    half = resolution / 2
+    return PinholeCamera(resolution, resolution, half, half, half - 0.5, half - 0.5)
+
+
+def face_pose(face: int, centre: np.ndarray) -> np.ndarray:
+    """``world_from_camera`` (4, 4) of face ``face``'s camera at ``centre`` (3,)."""
+    return world_from_camera(np.asarray(FACE_AXES[face], np.float64).T, centre)
+
+
+def radiance_mips(faces: np.ndarray) -> list[np.ndarray]:
+    """Mip chain of cube-map faces (6, R, R, 3), R a power of two: 2x2 means per face down to 1x1."""
+    levels = [faces.astype(np.float32)]
+    while levels[-1].shape[1] > 1:
+        f = levels[-1]
+        r = f.shape[1] // 2
+        levels.append(f.reshape(6, r, 2, r, 2, 3).mean(axis=(2, 4), dtype=np.float32))
+    return levels
+
+
+@dataclass
+class DistanceImpostor:
+    """centre: (3,) metres; radiance: mip chain, level l ``(6, R / 2^l, R / 2^l, 3)`` linear RGB;
+    distance: ``(6, R, R)`` metres from the centre; coverage: ``(6, R, R)`` bool, texels a
+    sample really landed on (the rest is push-pull filled)."""
+
+    centre: np.ndarray
+    radiance: list[np.ndarray]
+    distance: np.ndarray
+    coverage: np.ndarray
+
+    @classmethod
+    def build(cls, grid: HashGrid, centre: np.ndarray, resolution: int = 256) -> "DistanceImpostor":
+        """Splat ``grid``'s samples into the six faces around ``centre`` (3,); ``resolution`` a
+        power of two. Faces nothing landed on take the median distance and zero radiance."""
+        if resolution < 1 or resolution & (resolution - 1):
+            raise ValueError(f"distance impostor resolution must be a power of two, got {resolution}")
+        centre = np.asarray(centre, np.float64)
+        camera = face_camera(resolution)
+        centres = (np.arange(resolution) + 0.5) / resolution * 2.0 - 1.0
+        t, s = np.meshgrid(centres, centres, indexing="ij")
+        stretch = np.sqrt(1.0 + s * s + t * t).astype(np.float32)  # z-depth to distance
+        radiance = np.zeros((6, resolution, resolution, 3), np.float32)
+        distance = np.zeros((6, resolution, resolution), np.float32)
+        coverage = np.zeros((6, resolution, resolution), bool)
+        for face in range(6):
+            raw = splat(camera, face_pose(face, centre), grid)
+            coverage[face] = raw.coverage
+            if raw.coverage.any():
+                filled = raw.filled()
+                radiance[face], distance[face] = filled.radiance, filled.depth * stretch
+        known = distance[coverage]
+        fallback = float(np.median(known)) if known.size else 1.0
+        distance = np.where(distance > 0, distance, fallback).astype(np.float32)
+        return cls(centre, radiance_mips(radiance), distance, coverage)
+
+    @property
+    def resolution(self) -> int:
+        return self.distance.shape[1]
+
+    def _device(self):
+        mi = mitsuba()
+        if getattr(self, "_arrays", None) is None:
+            self._arrays = ([mi.Float(level.ravel()) for level in self.radiance], mi.Float(self.distance.ravel()))
+        return self._arrays
+
+    def _texel(self, directions, resolution: int):
+        """Linear texel index ``face R^2 + row R + column`` of directions (mi.Vector3f) on an R x R level."""
+        mi = mitsuba()
+        import drjit as dr
+
+        d = directions
+        ax, ay, az = dr.abs(d.x), dr.abs(d.y), dr.abs(d.z)
+        is_x = (ax >= ay) & (ax >= az)
+        is_y = ~is_x & (ay >= az)
+        face = dr.select(is_x, dr.select(d.x < 0, 1, 0), dr.select(is_y, dr.select(d.y < 0, 3, 2),
+                                                                      dr.select(d.z < 0, 5, 4)))
+        face = mi.UInt32(face)
+        major = dr.maximum(dr.select(is_x, ax, dr.select(is_y, ay, az)), 1e-12)
+        s_num = dr.select(is_x, dr.select(d.x < 0, d.z, -d.z), dr.select(is_y, d.x, dr.select(d.z < 0, -d.x, d.x)))
+        t_num = dr.select(is_y, dr.select(d.y < 0, -d.z, d.z), -d.y)
+        column = dr.clip(mi.Int32(dr.floor((s_num / major + 1.0) * 0.5 * resolution)), 0, resolution - 1)
+        row = dr.clip(mi.Int32(dr.floor((t_num / major + 1.0) * 0.5 * resolution)), 0, resolution - 1)
+        return face * (resolution * resolution) + mi.UInt32(row) * resolution + mi.UInt32(column)
+
+    def distance_towards(self, directions):
+        """Stored distance (mi.Float, metres) in directions (mi.Vector3f, any length) from the centre."""
+        mi = mitsuba()
+        import drjit as dr
+
+        _, distance = self._device()
+        return dr.gather(mi.Float, distance, self._texel(directions, self.resolution))
+
+    def level_for(self, solid_angle):
+        """Continuous mip level (mi.Float) whose texels cover ``solid_angle`` steradians."""
+        import drjit as dr
+
+        texel = 4.0 * np.pi / (6.0 * self.resolution**2)
+        return dr.clip(0.5 * dr.log2(dr.maximum(solid_angle / texel, 1.0)), 0.0, float(len(self.radiance) - 1))
+
+    def radiance_towards(self, directions, level):
+        """Radiance (mi.Color3f) in directions (mi.Vector3f) at continuous mip ``level`` (mi.Float):
+        nearest texel within a level, linear between levels."""
+        mi = mitsuba()
+        import drjit as dr
+
+        levels, _ = self._device()
+        low = mi.UInt32(dr.floor(level))
+        weight = level - mi.Float(low)
+        result = dr.zeros(mi.Color3f, dr.width(directions))
+        for index, data in enumerate(levels):
+            resolution = self.resolution >> index
+            share = dr.select(low == index, 1.0 - weight, dr.select(low + 1 == index, weight, 0.0))
+            value = dr.gather(mi.Color3f, data, self._texel(directions, resolution), share > 0)
+            result += value * share
+        return result

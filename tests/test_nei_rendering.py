@@ -1,0 +1,210 @@
+"""NEI rendering against analytic truth: environment queries in a box room of known walls,
+solid voxelisation, material estimation and object shading in a white furnace, the virtual
+object's differential shadow against the view factor of a sphere, and the sample cache's
+unbiasedness."""
+
+import numpy as np
+import pytest
+import trimesh
+
+from arlight.core import cubemap
+from arlight.core.backend import mitsuba
+from arlight.core.mesh import TriangleMesh
+from arlight.core.pointcloud_io import PointCloud
+from arlight.nei import device_arrays
+from arlight.nei.cone_tracing import VoxelConeTracer
+from arlight.nei.differential_background import DifferentialPlan
+from arlight.nei.distance_impostor import DistanceImpostor
+from arlight.nei.environment_map import EnvironmentMapQuery
+from arlight.nei.hash_grid import HashGrid
+from arlight.nei.impostor_tracing import ImpostorTracer
+from arlight.nei.material_estimation import estimate_reflectance
+from arlight.nei.object_shading import shade_object
+from arlight.nei.scene_volume import SceneVolume
+from arlight.nei.virtual_object import ObjectMaterial, PrimaryHits, VirtualObject
+
+ROOM = np.array([4.0, 3.0, 5.0])
+FACE_COLOURS = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 0], [0, 1, 1], [1, 0, 1]], float)
+
+
+def box_room(step: float = 0.02, uniform: float | None = None) -> PointCloud:
+    """Samples every ``step`` metres on the walls of the box [0, ROOM]; each wall its own colour
+    (order -x, +x, -y, +y, -z, +z), or radiance ``uniform`` everywhere (a white furnace)."""
+    points, colours = [], []
+    for axis in range(3):
+        a, b = [i for i in range(3) if i != axis]
+        u, v = np.meshgrid(np.arange(0, ROOM[a], step) + step / 2, np.arange(0, ROOM[b], step) + step / 2,
+                           indexing="ij")
+        for side in range(2):
+            p = np.zeros((u.size, 3))
+            p[:, a], p[:, b], p[:, axis] = u.ravel(), v.ravel(), side * ROOM[axis]
+            points.append(p)
+            colour = FACE_COLOURS[2 * axis + side] if uniform is None else np.full(3, uniform)
+            colours.append(np.tile(colour, (u.size, 1)))
+    positions = np.concatenate(points).astype(np.float32)
+    normals = np.zeros_like(positions)
+    normals[:, 1] = 1
+    return PointCloud(positions, normals, np.concatenate(colours).astype(np.float32),
+                      np.ones(len(positions), np.float32))
+
+
+def box_exit(origins: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distance to the room's wall along each ray and that wall's colour."""
+    with np.errstate(divide="ignore"):
+        t = np.where(directions > 0, (ROOM - origins) / directions, -origins / directions)
+    axis = t.argmin(axis=1)
+    side = (directions[np.arange(len(t)), axis] > 0).astype(int)
+    return t.min(axis=1), FACE_COLOURS[2 * axis + side]
+
+
+def random_rays(count: int, centre: np.ndarray, spread: float, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    origins = centre + rng.uniform(-spread, spread, (count, 3))
+    directions = rng.normal(size=(count, 3))
+    return origins, directions / np.linalg.norm(directions, axis=1, keepdims=True)
+
+
+@pytest.fixture(scope="module")
+def room():
+    cloud = box_room()
+    grid = HashGrid.from_cloud(cloud, cell_size=0.01)
+    centre = np.array([2.0, 1.2, 2.5])
+    return cloud, DistanceImpostor.build(grid, centre, 256), centre
+
+
+def test_impostor_texels_follow_the_cubemap_convention(room):
+    _, impostor, _ = room
+    directions = np.random.default_rng(3).normal(size=(2000, 3))
+    face, row, column = cubemap.direction_to_texel(directions, 256)
+    index = impostor._texel(device_arrays.vectors(directions), 256)
+    np.testing.assert_array_equal(np.asarray(index), face * 256 * 256 + row * 256 + column)
+
+
+def test_queries_find_the_walls_of_a_box_room(room):
+    cloud, impostor, centre = room
+    origins, directions = random_rays(20000, centre, 0.5)
+    truth_t, truth_colour = box_exit(origins, directions)
+    zero = device_arrays.floats(np.zeros(len(origins)))
+    o, d = device_arrays.points(origins), device_arrays.vectors(directions)
+    figures = {}
+    for query in (ImpostorTracer(impostor), VoxelConeTracer(SceneVolume.build(cloud, 256)),
+                  EnvironmentMapQuery(impostor)):
+        result = query.query(o, d, zero)
+        distance, colour = device_arrays.host(result.distance), device_arrays.host(result.radiance)
+        found = np.isfinite(distance)
+        error = np.abs(distance[found] - truth_t[found]) / truth_t[found]
+        figures[query.name] = (found.mean(), np.median(error), np.mean(np.abs(colour - truth_colour).max(1) < 0.3))
+    dit, vct, em = figures["dit"], figures["vct"], figures["em"]
+    assert dit[0] > 0.999 and dit[1] < 0.003 and dit[2] > 0.99
+    assert vct[0] > 0.95 and vct[1] < 0.02 and vct[2] > 0.95
+    # environment mapping ignores where the ray starts: parallax makes it clearly worse off-centre
+    assert em[1] > 10 * dit[1] and em[2] < dit[2]
+
+
+def test_tracing_from_the_centre_is_environment_mapping(room):
+    _, impostor, centre = room
+    origins, directions = random_rays(5000, centre, 0.0, seed=1)
+    zero = device_arrays.floats(np.zeros(len(origins)))
+    o, d = device_arrays.points(origins), device_arrays.vectors(directions)
+    traced = device_arrays.host(ImpostorTracer(impostor).query(o, d, zero).radiance)
+    mapped = device_arrays.host(EnvironmentMapQuery(impostor).query(o, d, zero).radiance)
+    assert np.mean(np.all(traced == mapped, axis=1)) > 0.99
+
+
+def sphere_mesh(radius: float, subdivisions: int = 3) -> TriangleMesh:
+    return TriangleMesh.from_trimesh(trimesh.creation.icosphere(subdivisions, radius))
+
+
+def test_solid_voxelisation_has_the_sphere_volume_even_with_a_hole():
+    sphere = trimesh.creation.icosphere(3, 0.1)
+    holed = sphere.copy()
+    holed.update_faces(np.arange(len(holed.faces)) != 0)  # one triangle removed: not watertight
+    for mesh, open_edges in ((sphere, 0), (holed, 3)):
+        obj = VirtualObject(TriangleMesh.from_trimesh(mesh), (0, 0, 0), volume_resolution=(40, 40, 40))
+        volume = obj.volume
+        measured = volume.occupancy.sum() * np.prod(volume.size)
+        assert volume.boundary_edges == open_edges
+        assert measured == pytest.approx(mesh.convex_hull.volume, rel=0.05)
+
+
+def furnace(radiance: float = 1.0):
+    cloud = box_room(0.03, uniform=radiance)
+    grid = HashGrid.from_cloud(cloud, cell_size=0.01)
+    centre = np.array([2.0, 0.6, 2.5])
+    impostor = DistanceImpostor.build(grid, centre, 128)
+    return cloud, impostor, centre
+
+
+def test_material_estimation_recovers_albedo_in_a_white_furnace():
+    cloud, impostor, _ = furnace(2.0)
+    rng = np.random.default_rng(0)
+    count = 200
+    positions = np.column_stack([rng.uniform(0.5, 3.5, count), np.zeros(count), rng.uniform(0.5, 4.5, count)])
+    normals = np.tile([0.0, 1.0, 0.0], (count, 1))
+    albedo = rng.uniform(0.1, 0.9, (count, 3))
+    # cones leak a little through coarse voxels, rays on the impostor do not
+    for query, tolerance in ((ImpostorTracer(impostor), 0.01), (VoxelConeTracer(SceneVolume.build(cloud, 128)), 0.06)):
+        rho = estimate_reflectance(positions, normals, albedo * 2.0, query, 64)
+        np.testing.assert_allclose(rho, albedo, rtol=tolerance)
+
+
+def test_convex_object_in_a_white_furnace_reflects_its_albedo():
+    _, impostor, centre = furnace(1.0)
+    obj = VirtualObject(sphere_mesh(0.2), centre - [0, 0.2, 0], material=ObjectMaterial("lambert", (0.6, 0.5, 0.4)))
+    rng = np.random.default_rng(1)
+    normal = rng.normal(size=(300, 3))
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    hits = PrimaryHits(np.ones(300, bool), obj.centre + 0.2 * normal, normal, normal)
+    for self_shadow in ("none", "visibility"):
+        radiance = shade_object(obj, hits, EnvironmentMapQuery(impostor), 64, self_shadow)
+        # a convex object never shadows itself: any darkening is self-intersection acne
+        np.testing.assert_allclose(radiance.mean(axis=0), [0.6, 0.5, 0.4], rtol=0.05)
+
+
+def black_sphere_over_floor(height: float, radius: float):
+    cloud, impostor, _ = furnace(1.0)
+    floor_point = np.array([2.0, 0.0, 2.5])
+    obj = VirtualObject(sphere_mesh(radius), floor_point + [0, height - radius, 0],
+                        material=ObjectMaterial("lambert", (0.0, 0.0, 0.0)), volume_resolution=(48, 48, 48))
+    return impostor, obj, floor_point
+
+
+def test_differential_shadow_of_a_sphere_matches_its_view_factor():
+    """A black sphere of radius r centred h above a floor point under uniform light L hides the
+    fraction (r / h)^2 of the cosine-weighted hemisphere: Delta L = -rho L (r / h)^2 (h less the
+    1 cm the rays start above the floor)."""
+    height, radius, offset = 0.5, 0.2, 0.01
+    impostor, obj, floor_point = black_sphere_over_floor(height, radius)
+    expected = -0.5 * (radius / (height - offset)) ** 2
+    for samples, count in ((16, 4096), (1024, 64)):  # wide cones (the med preset) and narrow ones
+        positions = np.tile(floor_point, (count, 1))
+        normals = np.tile([0.0, 1.0, 0.0], (count, 1))
+        plan = DifferentialPlan.draw(positions, normals, obj.volume, samples, samples, seed=5, offset=offset)
+        delta = plan.trace(np.full((count, 3), 0.5), obj.volume, ImpostorTracer(impostor), seed=6)
+        assert delta[:, 0].mean() == pytest.approx(expected, rel=0.05)
+
+
+def test_sample_cache_keeps_the_mean_of_the_plain_estimator():
+    impostor, obj, floor_point = black_sphere_over_floor(0.6, 0.2)
+    positions = np.tile(floor_point + [0.3, 0, 0], (4000, 1))
+    normals = np.tile([0.0, 1.0, 0.0], (4000, 1))
+    rho = np.full((4000, 3), 0.5)
+    environment = ImpostorTracer(impostor)
+    estimates = {}
+    for cache in (2, 16):
+        plan = DifferentialPlan.draw(positions, normals, obj.volume, 16, cache, seed=11)
+        estimates[cache] = plan.trace(rho, obj.volume, environment, seed=12)[:, 0]
+        if cache == 2:
+            assert plan.hits.max() > 2  # the cache really drops samples
+    cached, plain = estimates[2], estimates[16]
+    error = np.sqrt(cached.var() / len(cached) + plain.var() / len(plain))
+    assert abs(cached.mean() - plain.mean()) < 4 * error
+    assert plain.mean() < -0.01  # a real shadow, not two zeros
+    assert cached.var() > plain.var()  # fewer traced samples: noisier, not biased
+
+
+def test_device_round_trip():
+    mi = mitsuba()
+    values = np.arange(12, dtype=np.float64).reshape(4, 3)
+    np.testing.assert_array_equal(device_arrays.host(device_arrays.points(values)), values)
+    assert isinstance(device_arrays.floats(np.ones(3)), mi.Float)
