@@ -1,4 +1,9 @@
-"""Moving arrays between NumPy (host) and the active Dr.Jit variant (device)."""
+"""Moving arrays between NumPy (host) and the active Dr.Jit variant (device).
+
+Arrays sent to the device are copied into memory Dr.Jit allocated, and evaluated. Dr.Jit maps
+NumPy's memory where it can, and a kernel reading memory that is not 64-byte aligned is
+compiled with unaligned loads: a different kernel, so that a frame's kernels came out in
+many variants, each compiled anew (a Dr.Jit "cache miss" of 50 to 600 ms)."""
 
 from __future__ import annotations
 
@@ -7,19 +12,30 @@ import numpy as np
 from arlight.core.backend import mitsuba
 
 
+def _owned(column: np.ndarray):
+    """A 1D float32 array in memory Dr.Jit allocated (a gather from the mapped NumPy memory)."""
+    mi = mitsuba()
+    import drjit as dr
+
+    mapped = mi.Float(np.ascontiguousarray(column, np.float32))
+    owned = dr.gather(mi.Float, mapped, dr.arange(mi.UInt32, len(column)))
+    dr.eval(owned)
+    return owned
+
+
 def points(array: np.ndarray):
     """(N, 3) -> mi.Point3f."""
-    return mitsuba().Point3f(*np.asarray(array, np.float32).T)
+    return mitsuba().Point3f(*[_owned(c) for c in np.asarray(array).T])
 
 
 def vectors(array: np.ndarray):
     """(N, 3) -> mi.Vector3f."""
-    return mitsuba().Vector3f(*np.asarray(array, np.float32).T)
+    return mitsuba().Vector3f(*[_owned(c) for c in np.asarray(array).T])
 
 
 def floats(array: np.ndarray):
     """(N,) -> mi.Float."""
-    return mitsuba().Float(np.asarray(array, np.float32))
+    return _owned(np.asarray(array))
 
 
 def host(value) -> np.ndarray:

@@ -19,7 +19,8 @@ def project_to_pixels(camera: PinholeCamera, world_from_camera: np.ndarray, poin
     mi = mitsuba()
     import drjit as dr
 
-    m = invert(world_from_camera).tolist()  # Python floats: NumPy scalars would turn Dr.Jit arrays into ndarrays
+    # opaque scalars: literals would be compiled into the kernel, recompiling it for every new pose
+    m = [[dr.opaque(mi.Float, v) for v in row] for row in invert(world_from_camera).tolist()]
     x = m[0][0] * points.x + m[0][1] * points.y + m[0][2] * points.z + m[0][3]
     y = m[1][0] * points.x + m[1][1] * points.y + m[1][2] * points.z + m[1][3]
     z = m[2][0] * points.x + m[2][1] * points.y + m[2][2] * points.z + m[2][3]

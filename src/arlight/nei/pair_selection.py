@@ -5,14 +5,19 @@ point cloud splatted into the current view, in reference space) are rejected, in
 when the input is clipped or the reference, mapped into the input's colours, is near
 saturation (see :func:`select_pairs`), when the reference has no data, when either image
 has a strong gradient there, when the hue-saturation distance is large (coarse filter), and
-when, after applying last frame's transform C_{t-1}, the full HSV distance is large (fine filter).
+when, after applying last frame's transform C_{t-1} and this frame's change of exposure, the
+full HSV distance is large (fine filter).
 Hue is circular: distances wrap it (the thesis uses the plain Euclidean distance on hue in [0, 1]).
 
 Unlike the thesis, the coarse filter and the weights of eq. 7.1 compare the reference with the
 input *after* C_{t-1}, not with the raw input: a white-balance change shifts the raw hues of
 some colours more than others, and weighting pairs by that shift biased the estimate per
 channel; the bias then compounded through the reference (on the simulated office the median
-error fell from 6.4 % to 2.9 % with this change).
+error fell from 6.4 % to 2.9 % with this change). And the fine filter first scales the predicted
+values by the median ratio of reference to predicted value among the pairs the coarse filter
+left: compared after C_{t-1} alone, a frame whose exposure rose by a third more than the
+threshold only kept pairs whose noise happened to cancel the change, the estimate stayed near
+C_{t-1}, and over a scan of the whole room (exposure changing by up to 6x) it drifted by 3x.
 """
 
 from __future__ import annotations
@@ -131,6 +136,12 @@ def select_pairs(input_ldr: np.ndarray, reference: np.ndarray, has_reference: np
     hsv_predicted = _hsv(linear @ np.asarray(previous, np.float32).T)
     hs = hue_saturation_distance(hsv_predicted, hsv_r)
     reject(hs > settings.hue_saturation, Pair.HUE_SATURATION)
+    # the fine filter compares values after this frame's exposure change, the median value ratio
+    # of the pairs left (hue and saturation do not depend on exposure, value does)
+    left = outcome == Pair.ACCEPTED
+    if left.any():
+        exposure = float(np.median(hsv_r[left, 2] / np.maximum(hsv_predicted[left, 2], 1e-6)))
+        hsv_predicted[..., 2] *= exposure
     reject(hsv_distance(hsv_predicted, hsv_r) > settings.hsv, Pair.HSV)
     accepted = outcome == Pair.ACCEPTED
     return PairSelection(outcome, linear[accepted], reference[accepted], hs[accepted])

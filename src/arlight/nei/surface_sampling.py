@@ -8,11 +8,12 @@ from arlight.core.backend import mitsuba
 
 
 def lane_rng(lanes: int, seed: int):
-    """A PCG32 generator with an independent stream per lane (mi.PCG32 of width ``lanes``)."""
+    """A PCG32 generator with an independent stream per lane (mi.PCG32 of width ``lanes``). The
+    seed is opaque: a literal would be compiled into the kernel, and each new seed recompile it."""
     mi = mitsuba()
     import drjit as dr
 
-    return mi.PCG32(lanes, mi.UInt64(seed), dr.arange(mi.UInt64, lanes))
+    return mi.PCG32(lanes, dr.opaque(mi.UInt64, seed), dr.arange(mi.UInt64, lanes))
 
 
 def cosine_directions(normals, rng):

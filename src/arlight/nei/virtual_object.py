@@ -14,6 +14,7 @@ from arlight.core.backend import mitsuba
 from arlight.core.cameras import PinholeCamera, camera_rays, pixel_grid
 from arlight.core.mesh import TriangleMesh
 from arlight.core.pose import invert
+from arlight.nei import device_arrays
 from arlight.nei.object_volume import ObjectVolume
 
 MaterialKind = Literal["lambert", "phong", "metal"]
@@ -87,8 +88,7 @@ class VirtualObject:
         mi = mitsuba()
         pixels = pixel_grid(camera.width, camera.height) + np.asarray(jitter, np.float64)
         origins, directions, valid = camera_rays(camera, world_from_camera, pixels)
-        o, d = origins.astype(np.float32), directions.astype(np.float32)
-        si = self._scene.ray_intersect(mi.Ray3f(mi.Point3f(*o.T), mi.Vector3f(*d.T)))
+        si = self._scene.ray_intersect(mi.Ray3f(device_arrays.points(origins), device_arrays.vectors(directions)))
         hit = np.asarray(si.is_valid()) & valid
         position = np.asarray(si.p).T.astype(np.float64)
         forward = invert(world_from_camera)[2, :3]
