@@ -7,7 +7,7 @@ import logging
 import typer
 from rich.logging import RichHandler
 
-from arlight.cli import bench, capture, capture_info, demo, dnfi, groundtruth, info, serve, simulate
+from arlight.cli import augment, bench, capture, capture_info, demo, dnfi, groundtruth, info, serve, simulate
 
 app = typer.Typer(no_args_is_help=True, add_completion=False,
                   help="arlight: physically based coherent augmented reality.")
@@ -25,6 +25,7 @@ app.command("demo")(demo.demo)
 app.command("simulate")(simulate.simulate)
 app.command("groundtruth")(groundtruth.groundtruth)
 app.command("capture")(capture.capture)
+app.command("augment")(augment.augment)
 app.command("bench")(bench.bench)
 app.add_typer(dnfi.app, name="dnfi")
 app.command("serve")(serve.serve)

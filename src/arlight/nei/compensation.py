@@ -80,6 +80,11 @@ class ColourCompensator:
         self.previous = np.eye(3)
         self.frames = 0
 
+    def start_from(self, previous: np.ndarray) -> None:
+        """Continue against an existing reference (a finished reconstruction): the next frame is
+        estimated, not taken as the reference, with ``previous`` (3x3) as C_{t-1}."""
+        self.previous, self.frames = np.asarray(previous, np.float64), max(self.frames, 1)
+
     def update(self, index: int, input_ldr: np.ndarray, reference: np.ndarray,
                has_reference: np.ndarray) -> FrameCompensation:
         """Estimate the frame's transform from its LDR input (H, W, 3) and the splatted reference."""

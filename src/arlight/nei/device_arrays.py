@@ -1,9 +1,10 @@
 """Moving arrays between NumPy (host) and the active Dr.Jit variant (device).
 
-Arrays sent to the device are copied into memory Dr.Jit allocated, and evaluated. Dr.Jit maps
-NumPy's memory where it can, and a kernel reading memory that is not 64-byte aligned is
-compiled with unaligned loads: a different kernel, so that a frame's kernels came out in
-many variants, each compiled anew (a Dr.Jit "cache miss" of 50 to 600 ms)."""
+A Dr.Jit kernel reading memory that is not 64-byte aligned is compiled with unaligned loads,
+which makes it a different kernel: a frame's kernels came out in many variants, each compiled
+anew (a Dr.Jit "cache miss" of 50 to 600 ms). Dr.Jit maps NumPy's memory (16-byte aligned)
+where it can, so arrays sent to the device are copied into memory Dr.Jit allocated; and
+3-vectors come back component by component (see :func:`host`)."""
 
 from __future__ import annotations
 
@@ -13,12 +14,12 @@ from arlight.core.backend import mitsuba
 
 
 def _owned(column: np.ndarray):
-    """A 1D float32 array in memory Dr.Jit allocated (a gather from the mapped NumPy memory)."""
+    """A 1D float32 array in memory Dr.Jit allocated: the mapped NumPy memory times an opaque 1
+    (dr.copy and an identity gather are optimised away and leave the mapped memory in place)."""
     mi = mitsuba()
     import drjit as dr
 
-    mapped = mi.Float(np.ascontiguousarray(column, np.float32))
-    owned = dr.gather(mi.Float, mapped, dr.arange(mi.UInt32, len(column)))
+    owned = mi.Float(np.ascontiguousarray(column, np.float32)) * dr.opaque(mi.Float, 1.0)
     dr.eval(owned)
     return owned
 
@@ -39,9 +40,17 @@ def floats(array: np.ndarray):
 
 
 def host(value) -> np.ndarray:
-    """A Dr.Jit array back on the host: (N, 3) for 3-vectors and colours, (N,) for scalars, float64."""
-    array = np.asarray(value, np.float64)
-    return array.T.copy() if array.ndim == 2 else array
+    """A Dr.Jit array back on the host: (N, 3) for 3-vectors and colours, (N,) for scalars, float64.
+
+    Evaluated first and read component by component: converting a 3-vector whole fuses a scatter
+    into one packed buffer (offsets N and 2N compiled in as literals) into the kernel that
+    computes it, which made that kernel different for every lane count."""
+    import drjit as dr
+
+    dr.eval(value)
+    if dr.depth_v(value) == 1:
+        return np.asarray(value, np.float64)
+    return np.stack([np.asarray(component, np.float64) for component in value], axis=1)
 
 
 def take(value, index):

@@ -1,6 +1,7 @@
 """Running the acquisition pipeline over a whole capture and writing the reconstruction.
 
 ``RECON/points.ply`` (xyz, normal, float radiance in reference space, confidence),
+``RECON/reconstruction.json`` (the capture it came from, its format, the G-buffer size),
 ``RECON/compensation.json`` (per frame: index, status ok|approximated|failed, C, C_inverse, A,
 pair counts by outcome, samples added and removed), ``RECON/timing.json`` (median ms per step,
 table 7.1's rows) and, optionally, ``RECON/corrected/NNNNNN.exr`` (the compensated HDR frame at
@@ -57,9 +58,13 @@ def reconstruct(capture: Capture, settings: AcquisitionSettings = AcquisitionSet
 
 
 def write_reconstruction(reconstruction: Reconstruction, out: Path, capture: Capture) -> None:
-    """Write points.ply, compensation.json and timing.json under ``out``."""
+    """Write points.ply, reconstruction.json, compensation.json and timing.json under ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     write_ply(out / "points.ply", reconstruction.pipeline.grid.cloud())
+    (out / "reconstruction.json").write_text(json.dumps({
+        "capture": str(Path(capture.root).resolve()), "format": capture.format,
+        "gbuffer": list(reconstruction.pipeline.settings.gbuffer), "points": len(reconstruction.pipeline.grid)},
+        indent=1))
     frames = []
     for result in reconstruction.results:
         entry = result.compensation.to_json()

@@ -90,12 +90,12 @@ class VirtualObject:
         origins, directions, valid = camera_rays(camera, world_from_camera, pixels)
         si = self._scene.ray_intersect(mi.Ray3f(device_arrays.points(origins), device_arrays.vectors(directions)))
         hit = np.asarray(si.is_valid()) & valid
-        position = np.asarray(si.p).T.astype(np.float64)
+        position = device_arrays.host(si.p)
         forward = invert(world_from_camera)[2, :3]
         z = (position - world_from_camera[:3, 3]) @ forward
         real = np.asarray(real_depth, np.float64).ravel()
         mask = hit & ((real <= 0) | (z < real))
-        normal = np.asarray(si.sh_frame.n).T.astype(np.float64)[mask]
+        normal = device_arrays.host(si.sh_frame.n)[mask]
         to_camera = -directions[mask]
         normal = np.where(np.sum(normal * to_camera, axis=1, keepdims=True) < 0, -normal, normal)
         return PrimaryHits(mask.reshape(camera.height, camera.width), position[mask], normal, to_camera)

@@ -1,0 +1,71 @@
+"""``arlight augment RECON --object MESH --at X,Y,Z ...``: insert a virtual object into the frames
+of a reconstructed capture (natural environment illumination, thesis chapter 7)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.console import Console
+
+from arlight.capture import CaptureError, open_capture
+from arlight.cli.options import indices, vector3
+from arlight.cli.progress import progress_bar
+from arlight.core.mesh import MeshError
+from arlight.core.pointcloud_io import PointCloudError
+from arlight.nei.acquisition import AcquisitionSettings
+from arlight.nei.augment_capture import augment_capture
+from arlight.nei.augment_outputs import ReconstructionError, read_reconstruction
+from arlight.nei.augmentation import METHODS, AugmentSettings
+from arlight.nei.quality import PRESETS, preset
+from arlight.nei.virtual_object import ObjectMaterial, VirtualObject
+from arlight.world.mitsuba_scene import load_scene_mesh
+
+
+def augment(
+    recon: Path = typer.Argument(..., help="Reconstruction folder written by `arlight capture`."),
+    object: str = typer.Option("shared:meshes/bun_zipper_res2.ply", "--object",
+                               help="Mesh (OBJ, PLY, STL, glTF/GLB), shared:REL, or builtin:object."),
+    at: str = typer.Option(..., "--at", help="X,Y,Z metres: where the bottom centre of the object goes."),
+    scale: float = typer.Option(1.0, min=1e-6, help="Uniform scale of the mesh."),
+    rotate_y: float = typer.Option(0.0, "--rotate-y", help="Rotation about +y, degrees."),
+    method: str = typer.Option("dit", help=f"Environment representation: {', '.join(METHODS)}."),
+    quality: str = typer.Option("med", help=f"Preset of thesis section 7.6.4: {', '.join(PRESETS)}."),
+    progressive: int = typer.Option(1, min=1, help="Passes averaged per frame (new seeds, sub-pixel jitter)."),
+    material: str = typer.Option("lambert", help="Object material: lambert, phong or metal."),
+    albedo: str = typer.Option("0.7,0.7,0.7", help="R,G,B diffuse albedo of the object."),
+    frames: str = typer.Option("", help="Frame indices to augment, e.g. 0,5,10-20 (default: all)."),
+    capture: Path = typer.Option(None, help="The capture's folder, if it moved since `arlight capture`."),
+    out: Path = typer.Option(..., "--out", help="Output folder."),
+) -> None:
+    """Write augmented PNG frames, an MP4, the difference images and the timing table."""
+    console = Console()
+    try:
+        if method not in METHODS:
+            raise typer.BadParameter(f"{method!r}: use {', '.join(METHODS)}", param_hint="--method")
+        try:
+            chosen = preset(quality)
+        except ValueError as error:
+            raise typer.BadParameter(str(error), param_hint="--quality") from error
+        stored = read_reconstruction(recon)
+        if capture is not None:
+            stored.capture = capture
+        mesh = load_scene_mesh(object, Path.cwd())
+        obj = VirtualObject(mesh, vector3(at), scale, rotate_y, ObjectMaterial(material, vector3(albedo)),
+                            chosen.object_volume)
+        if obj.volume.boundary_edges:
+            console.print(f"[yellow]note:[/yellow] {object} is not watertight ({obj.volume.boundary_edges} open "
+                          f"edges); inside votes disagree for {obj.volume.disagreement:.1%} of its voxels")
+        settings = AugmentSettings(method=method, quality=chosen, progressive=progressive,
+                                   acquisition=AcquisitionSettings(gbuffer=stored.gbuffer))
+        wanted = indices(frames) if frames else None
+        source = open_capture(stored.capture, stored.format)
+        with progress_bar(console, f"augmenting ({method}, {quality})", len(wanted or source)) as advance:
+            figures, augmenter = augment_capture(stored, obj, settings, out, wanted, source,
+                                                 on_frame=lambda _: advance())
+    except (CaptureError, ReconstructionError, PointCloudError, MeshError, ValueError) as error:
+        console.print(f"[red]error:[/red] {error}")
+        raise typer.Exit(1) from error
+    console.print(augmenter.timer.table(f"augmentation, {method} {quality} (thesis table 7.2)"))
+    console.print(f"{figures['frames']} frames, {figures['frame_ms']:.0f} ms a frame ({figures['hz']:.1f} Hz); "
+                  f"wrote {out / 'frames'}, {out / 'difference'}, {out / 'augmented.mp4'}, {out / 'timing.json'}")
