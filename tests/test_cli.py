@@ -36,12 +36,16 @@ def test_capture_info_reports_skipped_frames_and_fails_without_usable_ones(tmp_p
 
 
 @pytest.mark.slow
-def test_demo_writes_its_pictures(tmp_path):
-    result = runner.invoke(app, ["demo", "--out", str(tmp_path), "--resolution", "32", "--spp", "4", "--frames", "2"])
+def test_demo_runs_the_whole_pipeline(tmp_path, monkeypatch):
+    monkeypatch.setenv("ARLIGHT_CACHE", str(tmp_path / "cache"))
+    result = runner.invoke(app, ["demo", "--out", str(tmp_path), "--resolution", "64x36", "--spp", "4",
+                                 "--scan-frames", "6", "--orbit-frames", "2", "--quality", "low"])
     assert result.exit_code == 0, result.output
-    for name in ("captured", "augmented", "truth_augmented", "mask", "side_by_side"):
-        assert (tmp_path / f"{name}.png").is_file()
-    assert "RMSE" in (tmp_path / "report.md").read_text()
+    for name in ("side_by_side.png", "difference.png", "reflectance.png", "augmented/augmented.mp4",
+                 "augmented/frames/000006.png", "augmented/difference/000007.exr", "reconstruction/points.ply"):
+        assert (tmp_path / name).is_file(), name
+    report = (tmp_path / "report.md").read_text()
+    assert "relative RMSE" in report and "render_object" in report
 
 
 def test_simulate_and_groundtruth_commands(tmp_path, monkeypatch):
@@ -92,6 +96,19 @@ def test_capture_command_on_a_simulated_capture(tmp_path, monkeypatch):
     timing = json.loads((recon / "timing.json").read_text())
     assert {"update_ct", "gbuffer_splat", "normal_estimation"} <= set(timing["steps_ms"])
     assert (recon / "corrected" / "000002.exr").is_file()
+    out = tmp_path / "aug"
+    result = runner.invoke(app, ["augment", str(recon), "--object", "builtin:object", "--at", "2.4,0.76,1.7",
+                                 "--scale", "0.3", "--quality", "low", "--frames", "1-2", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    for name in ("frames/000001.png", "frames/000002.png", "difference/000002.exr", "difference/000002.png",
+                 "augmented.mp4", "timing.json"):
+        assert (out / name).is_file(), name
+    augment_timing = json.loads((out / "timing.json").read_text())
+    assert augment_timing["frames"] == 2 and augment_timing["steps_ms"]["render_object"] > 0
+    bad = runner.invoke(app, ["augment", str(tmp_path), "--at", "0,0,0", "--out", str(out)])
+    assert bad.exit_code == 1 and "reconstruction.json: missing" in bad.output
+    bad = runner.invoke(app, ["augment", str(recon), "--at", "0,0,0", "--method", "nope", "--out", str(out)])
+    assert bad.exit_code != 0 and "nope" in bad.output
 
 
 def test_dnfi_extract_command(tmp_path, monkeypatch):

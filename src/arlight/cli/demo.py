@@ -1,14 +1,12 @@
-"""``arlight demo``: the main job on the built-in default scene (the office).
+"""``arlight demo``: the main job on the built-in default scene (the office), end to end.
 
-The natural-environment pipeline (colour compensation, reconstruction, augmentation by Monte
-Carlo sampling) is not built yet, so the demo runs what exists, end to end on synthetic truth:
-
-1. simulate a short handheld capture of the office with the mobile RGB-D device (cached);
-2. path-trace the ground truth of the scene's virtual Bunny in one frame: L_r and L_{r+v} with
-   the same seeds, the object mask and the difference;
-3. compose: the captured frame, mapped to radiance with the device's true exposure and white
-   balance, plus the difference (thesis eq. 4.4), mapped back into the camera's colours;
-4. compare with the frame the camera would have captured had the Bunny been real.
+1. simulate a handheld capture with the mobile RGB-D device (auto exposure and white
+   balance): a scan of the room, then an orbit around the table (renders cached on disk);
+2. capture: colour compensation, normals and the HDR point cloud (``arlight capture``);
+3. augment the orbit frames with the scene's Bunny (a built-in lumpy sphere when the shared
+   meshes are absent), as ``arlight augment`` does;
+4. compare one frame with the path-traced ground truth of the same frame with a real Bunny;
+5. write the frames, a video, the pictures and ``report.md`` with the timing table.
 """
 
 from __future__ import annotations
@@ -21,79 +19,105 @@ import typer
 from rich.console import Console
 
 from arlight.capture import open_capture
+from arlight.cli.options import resolution as parse_resolution
 from arlight.cli.progress import progress_bar
 from arlight.core import backend
-from arlight.core.colour import linear_to_srgb
-from arlight.core.composition import differential_compose
 from arlight.core.image_io import write_image
 from arlight.core.timing import StepTimer
+from arlight.eval.augmentation_metrics import augmentation_errors
+from arlight.nei.acquisition import AcquisitionSettings
+from arlight.nei.augment_capture import augment_capture
+from arlight.nei.augment_outputs import difference_picture, read_reconstruction
+from arlight.nei.augmentation import METHODS, AugmentSettings
+from arlight.nei.quality import PRESETS, preset
+from arlight.nei.reconstruction import reconstruct, write_reconstruction
+from arlight.nei.virtual_object import ObjectMaterial, VirtualObject
 from arlight.world.builtin_scenes import builtin_scene
 from arlight.world.groundtruth import augmentation_truth
+from arlight.world.mitsuba_scene import load_scene_mesh
 from arlight.world.mobile_capture import SimulationTruth, pinhole_for, simulate_mobile_capture
 from arlight.world.mobile_device import DeviceSettings, MobileDevice
 from arlight.world.renderer import RenderSettings
-from arlight.world.trajectory import default_orbit
+from arlight.world.trajectory import default_orbit, default_scan
 
 
 def demo(
-    out: Path = typer.Option(Path("out/demo"), help="Folder for the capture, pictures and report."),
-    frames: int = typer.Option(8, min=2, help="Frames of the simulated capture."),
-    resolution: int = typer.Option(320, help="Image width (height is 3/4 of it)."),
-    spp: int = typer.Option(64, help="Samples per pixel of the ground-truth renders."),
+    out: Path = typer.Option(Path("out/demo"), help="Folder for the capture, reconstruction, frames and report."),
+    scan_frames: int = typer.Option(32, min=4, help="Frames scanning the room."),
+    orbit_frames: int = typer.Option(8, min=2, help="Frames orbiting the table; these are augmented."),
+    method: str = typer.Option("dit", help=f"Environment representation: {', '.join(METHODS)}."),
+    quality: str = typer.Option("med", help=f"Preset: {', '.join(PRESETS)}."),
+    spp: int = typer.Option(128, help="Samples per pixel of the ground-truth frame."),
+    resolution: str = typer.Option("320x180", help="Camera and G-buffer WIDTHxHEIGHT."),
 ) -> None:
-    """Run the main job on the built-in office scene and write pictures and a report."""
+    """Simulate, capture and augment the built-in office; write frames, a video and a report."""
     console = Console()
-    console.print("[bold]arlight demo[/bold] on the built-in office. The NEI capture and augmentation pipeline "
-                  "is not built yet: this runs the synthetic world and differential composition against truth.")
     try:
-        console.print(f"backend: {backend.variant()}")
+        console.print(f"[bold]arlight demo[/bold] on the built-in office, backend {backend.variant()}")
     except backend.BackendError as error:
         console.print(f"[red]backend unavailable:[/red] {error}")
         raise typer.Exit(1) from error
-    timer = StepTimer()
-    start = time.perf_counter()
+    if method not in METHODS:
+        raise typer.BadParameter(f"{method!r}: use {', '.join(METHODS)}", param_hint="--method")
+    chosen = preset(quality)
+    size = parse_resolution(resolution)
+    timer, start = StepTimer(), time.perf_counter()
     scene, base_dir = builtin_scene("office")
-    width, height = resolution, resolution * 3 // 4
-    camera = pinhole_for(width, height, scene.view.fov_y_deg)
-    capture_dir = out / "capture"
-    with timer.step("simulate capture"), progress_bar(console, "simulating the office", frames) as advance:
-        simulate_mobile_capture(scene, base_dir, capture_dir, default_orbit(scene).poses(frames), camera,
-                                RenderSettings(spp=16), DeviceSettings(), on_frame=advance)
+    camera = pinhole_for(*size, scene.view.fov_y_deg)
+    poses = np.concatenate([default_scan(scene).poses(scan_frames), default_orbit(scene).poses(orbit_frames)])
+    capture_dir, recon_dir = out / "capture", out / "reconstruction"
+    with timer.step("simulate capture"), progress_bar(console, "simulating the office", len(poses)) as advance:
+        simulate_mobile_capture(scene, base_dir, capture_dir, poses, camera, RenderSettings(spp=16),
+                                DeviceSettings(), on_frame=advance)
+    capture = open_capture(capture_dir)
+    with timer.step("capture (acquisition)"), progress_bar(console, "capturing the environment", len(capture)) as a:
+        reconstruction = reconstruct(capture, AcquisitionSettings(gbuffer=size), on_frame=a)
+        write_reconstruction(reconstruction, recon_dir, capture)
+    placed = scene.virtual_objects[0]
+    mesh = load_scene_mesh(placed.mesh, base_dir)
+    obj = VirtualObject(mesh, placed.position, placed.scale, placed.rotate_y_deg,
+                        ObjectMaterial("lambert", tuple(scene.materials[placed.material].albedo)), chosen.object_volume)
+    orbit = list(range(scan_frames, len(poses)))
+    settings = AugmentSettings(method=method, quality=chosen, acquisition=AcquisitionSettings(gbuffer=size))
+    shown = orbit[len(orbit) // 2]
+    kept = {}
+    with timer.step("augment"), progress_bar(console, f"augmenting ({method}, {quality})", len(orbit)) as advance:
+        def keep(result) -> None:
+            if result.index == shown:
+                kept["result"] = result
+            advance()
+
+        figures, augmenter = augment_capture(read_reconstruction(recon_dir), obj, settings, out / "augmented", orbit,
+                                             capture, on_frame=keep)
     truth = SimulationTruth.read(capture_dir)
-    index = frames // 2
-    frame = open_capture(capture_dir)[index]
-    device = MobileDevice(camera, truth.settings)
-    state = truth.states[index]
-    with timer.step("ground truth L_r, L_r+v"):
-        result = augmentation_truth(scene, base_dir, camera, truth.poses[index], RenderSettings(spp=spp, seed=1),
-                                    device, state)
-    with timer.step("differential composition"):
-        camera_radiance = device.to_radiance(frame.colour_ldr, state)
-        augmented = differential_compose(camera_radiance, result.with_object.radiance, result.without.radiance,
-                                         result.mask)
-        augmented_ldr, _ = device.capture_colour(augmented, state, noise=False)
-    error = float(np.sqrt(np.mean((augmented_ldr - result.augmented_ldr) ** 2)))
-    with timer.step("write"):
-        pictures = {
-            "captured": frame.colour_ldr, "augmented": augmented_ldr, "truth_augmented": result.augmented_ldr,
-            "mask": result.mask,
-            "difference_x4": linear_to_srgb(np.clip(np.abs(result.delta) * state.exposure * 4, 0, 1)),
-        }
-        for key, image in pictures.items():
-            write_image(out / f"{key}.png", image)
-        write_image(out / "side_by_side.png", np.concatenate([frame.colour_ldr, augmented_ldr,
-                                                              result.augmented_ldr], axis=1))
+    with timer.step("ground truth frame"):
+        frame_truth = augmentation_truth(scene, base_dir, camera, truth.poses[shown], RenderSettings(spp=spp, seed=1),
+                                         MobileDevice(camera, truth.settings), truth.states[shown])
+    result = kept["result"]
+    errors = augmentation_errors(result.delta, result.augmented_reference, frame_truth, truth.states[0].gains())
+    captured = capture[[source.index for source in capture.sources].index(shown)].colour_ldr
+    write_image(out / "side_by_side.png", np.concatenate([captured, result.augmented, frame_truth.augmented_ldr], 1))
+    write_image(out / "difference.png", difference_picture(result))
+    write_image(out / "reflectance.png", np.nan_to_num(result.reflectance))
     elapsed = time.perf_counter() - start
-    console.print(timer.table(f"demo steps ({width}x{height}, frame {index} of {frames})"))
-    report = out / "report.md"
-    rows = "\n".join(f"| {k} | {v:.0f} |" for k, v in timer.medians_ms().items())
-    report.write_text(
-        f"# arlight demo\n\nBackend `{backend.variant()}`; office scene, {frames} simulated frames at "
-        f"{width}x{height}; ground truth at {spp} spp. Total {elapsed:.1f} s.\n\n"
-        "Left to right: the captured frame, our augmentation (captured frame in radiance + L_r+v - L_r, "
-        "thesis eq. 4.4, mapped back through the device), and the frame the camera would have captured "
-        f"with a real Bunny. RMSE of our 8-bit frame against it: {error:.4f}.\n\n"
-        "![side by side](side_by_side.png)\n\n| step | ms |\n|---|---|\n" + rows + "\n"
-    )
-    console.print(f"RMSE against the truth-augmented frame: {error:.4f}")
-    console.print(f"wrote {len(pictures) + 1} pictures, the capture and {report} in {elapsed:.1f} s")
+    console.print(augmenter.timer.table(f"augmentation per frame, {method} {quality} (thesis table 7.2)"))
+    steps = "\n".join(f"| {k} | {v:.1f} |" for k, v in figures["steps_ms"].items())
+    stages = "\n".join(f"| {k} | {v / 1e3:.1f} |" for k, v in timer.medians_ms().items())
+    (out / "report.md").write_text(
+        f"# arlight demo\n\nBackend `{backend.variant()}`. The built-in office, simulated with a mobile RGB-D "
+        f"camera (auto exposure and white balance): {scan_frames} frames scanning the room, {orbit_frames} "
+        f"orbiting the table, {size[0]}x{size[1]}. The capture gave {len(reconstruction.pipeline.grid)} "
+        f"environment samples; the Bunny was inserted with `{method}` at quality `{quality}` into the orbit frames "
+        f"(`augmented/frames`, `augmented/augmented.mp4`). Total {elapsed:.0f} s.\n\n"
+        f"Frame {shown}, left to right: as captured, augmented, and as the camera would have seen a real Bunny "
+        f"(path traced, {spp} spp).\n\n![side by side](side_by_side.png)\n\n"
+        f"Errors against that truth: difference image {errors['delta_rel_rmse']:.0%} relative RMSE where the "
+        f"Bunny changes the room ({errors['changed_pixels']} pixels), the Bunny itself "
+        f"{errors['object_rel_rmse']:.0%}. The room's lights saturate the camera, so the point cloud "
+        "underestimates them, and the Bunny and its shadow come out too dark (thesis section 7.6.5).\n\n"
+        "Difference image |L_r+v - L_r| (white = four times the frame's mean) and estimated reflectance:\n\n"
+        "![difference](difference.png) ![reflectance](reflectance.png)\n\n"
+        f"## Per frame ({figures['frame_ms']:.0f} ms, {figures['hz']:.1f} Hz)\n\n| step | ms |\n|---|---|\n{steps}\n\n"
+        f"## Stages of this run\n\n| stage | s |\n|---|---|\n{stages}\n")
+    console.print(f"frame {shown}: difference image {errors['delta_rel_rmse']:.0%}, Bunny {errors['object_rel_rmse']:.0%} "
+                  f"relative RMSE against the truth; wrote {out / 'report.md'} in {elapsed:.0f} s")

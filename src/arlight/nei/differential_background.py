@@ -50,6 +50,9 @@ class DifferentialPlan:
         import drjit as dr
 
         count = len(positions)
+        if count == 0:
+            empty = np.zeros(0, np.int64)
+            return cls(samples, cache, None, None, None, empty, empty)
         lanes = count * samples
         owner = dr.arange(mi.UInt32, lanes) // samples
         n = dr.gather(mi.Vector3f, device_arrays.vectors(normals), owner)

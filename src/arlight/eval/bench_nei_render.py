@@ -1,0 +1,190 @@
+"""``arlight bench nei-render``: NEI rendering on the simulated office (thesis tables 7.2 to 7.4).
+
+A handheld capture (a scan of the room, then an orbit around the table) is simulated and
+reconstructed; the scene's Bunny is inserted into orbit frames with every method (em, dit,
+vct) and preset (low, med, high). Each entry reports table 7.2's step times (medians over the
+measured frames, after a warm-up pass that compiles the kernels), the frame time, and its
+errors against the path-traced ground truth of the same frames; Mitsuba's differential
+rendering at the same wall time (L_r and L_{r+v} with the same seeds) gives the baseline.
+Errors are also given with the ground truth's own Monte Carlo noise taken out of them
+(``*_noise_corrected``: the truth's per-pixel variance subtracted from the mean squared error).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+from rich.table import Table
+
+from arlight.capture import open_capture
+from arlight.core.timing import StepTimer
+from arlight.eval.augmentation_metrics import augmentation_errors, relative_rmse
+from arlight.eval.machine import machine_info
+from arlight.nei.acquisition import AcquisitionSettings
+from arlight.nei.augment_outputs import timing_figures
+from arlight.nei.augmentation import METHODS, Augmenter, AugmentSettings
+from arlight.nei.quality import PRESETS
+from arlight.nei.reconstruction import reconstruct, write_reconstruction
+from arlight.nei.virtual_object import ObjectMaterial, VirtualObject
+from arlight.world.builtin_scenes import builtin_scene
+from arlight.world.groundtruth import augmentation_truth
+from arlight.world.mitsuba_scene import load_scene_mesh
+from arlight.world.mobile_capture import SimulationTruth, pinhole_for, simulate_mobile_capture
+from arlight.world.mobile_device import DeviceSettings, MobileDevice
+from arlight.world.renderer import RealityRenderer, RenderSettings
+from arlight.world.trajectory import default_orbit, default_scan
+
+MITSUBA_SPP = (1, 2, 4, 8, 16, 32, 64)
+
+
+def noise_corrected_rmse(estimate: np.ndarray, truth: np.ndarray, truth_noise: np.ndarray,
+                         region: np.ndarray) -> float:
+    """Relative RMSE against the noise-free truth, estimated by subtracting the truth's variance
+    (``truth_noise`` is its per-pixel standard error) from both the squared error and the
+    squared truth. NaN for an empty region."""
+    if not region.any():
+        return float("nan")
+    variance = float(np.mean(truth_noise[region] ** 2))
+    error = max(float(np.mean((estimate[region] - truth[region]) ** 2)) - variance, 0.0)
+    power = max(float(np.mean(truth[region] ** 2)) - variance, 1e-12)
+    return float(np.sqrt(error / power))
+
+
+def simulate_office(out: Path, scan_frames: int, orbit_frames: int, resolution: tuple[int, int], spp: int):
+    """The capture (cached renders) and its reconstruction; returns (scene, base_dir, capture, truth, cloud)."""
+    scene, base_dir = builtin_scene("office")
+    camera = pinhole_for(*resolution, scene.view.fov_y_deg)
+    capture_dir = out / "office-scan"
+    poses = np.concatenate([default_scan(scene).poses(scan_frames), default_orbit(scene).poses(orbit_frames)])
+    simulate_mobile_capture(scene, base_dir, capture_dir, poses, camera, RenderSettings(spp=spp), DeviceSettings())
+    capture = open_capture(capture_dir)
+    reconstruction = reconstruct(capture, AcquisitionSettings(gbuffer=resolution))
+    write_reconstruction(reconstruction, out / "office-recon", capture)
+    return scene, base_dir, capture, SimulationTruth.read(capture_dir), reconstruction.pipeline.grid.cloud()
+
+
+def mitsuba_equal_time(renderer: RealityRenderer, camera, poses: dict, truths: dict) -> list[dict]:
+    """Mitsuba's differential rendering at increasing spp: wall time (median over the frames)
+    and the difference image's errors, as for our entries."""
+    curve = []
+    for spp in MITSUBA_SPP:
+        times, raw, corrected = [], [], []
+        for index, frame_truth in truths.items():
+            start = time.perf_counter()
+            _, _, delta, _ = renderer.render_difference(camera, poses[index], RenderSettings(spp=spp, seed=1000 + spp))
+            times.append(time.perf_counter() - start)
+            region = frame_truth.changed_region()
+            raw.append(relative_rmse(delta, frame_truth.delta, region))
+            corrected.append(noise_corrected_rmse(delta, frame_truth.delta, frame_truth.delta_noise, region))
+        curve.append({"spp": spp, "ms": float(np.median(times) * 1e3), "delta_rel_rmse": float(np.mean(raw)),
+                      "delta_rel_rmse_noise_corrected": float(np.mean(corrected))})
+    return curve
+
+
+def at_time(curve: list[dict], ms: float) -> dict:
+    """The Mitsuba point with the most samples that fits in ``ms`` (at least 1 spp)."""
+    fitting = [point for point in curve if point["ms"] <= ms]
+    return fitting[-1] if fitting else curve[0]
+
+
+def render_entry(cloud, camera, obj, settings: AugmentSettings, frames: dict, truths: dict, gains0,
+                 repeats: int) -> dict:
+    """Time one method and preset over ``frames`` (after a warm-up pass) and measure its errors."""
+    augmenter = Augmenter(cloud, camera, obj, settings)
+    build_ms = augmenter.timer.medians_ms()["build_representation"]
+    first = time.perf_counter()
+    for frame in frames.values():
+        augmenter.render(frame)
+    warm_up_ms = (time.perf_counter() - first) * 1e3 / len(frames)
+    augmenter.timer = StepTimer()
+    errors = []
+    for repeat in range(repeats):
+        for index, frame in frames.items():
+            result = augmenter.render(frame)
+            if repeat == 0:
+                frame_truth = truths[index]
+                figures = augmentation_errors(result.delta, result.augmented_reference, frame_truth, gains0)
+                region = frame_truth.changed_region()
+                figures["delta_rel_rmse_noise_corrected"] = noise_corrected_rmse(
+                    result.delta / gains0, frame_truth.delta, frame_truth.delta_noise, region)
+                errors.append(figures)
+    entry = timing_figures(augmenter.timer)
+    entry.update({key: float(np.mean([e[key] for e in errors])) for key in
+                  ("delta_rel_rmse", "delta_rel_rmse_noise_corrected", "object_rel_rmse")})
+    entry.update(build_representation_ms=build_ms, first_pass_ms=warm_up_ms)
+    return entry
+
+
+def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tuple[int, int] = (320, 180),
+        spp: int = 16, truth_spp: int = 256, eval_frames: tuple[int, ...] = (52, 56), repeats: int = 2,
+        progressive: tuple[int, ...] = (1, 4, 16)) -> dict:
+    """Run the benchmark; returns the figures (also written to ``out/nei-render.json``)."""
+    scene, base_dir, capture, truth, cloud = simulate_office(out, scan_frames, orbit_frames, resolution, spp)
+    placed = scene.virtual_objects[0]
+    mesh = load_scene_mesh(placed.mesh, base_dir)
+    albedo = tuple(scene.materials[placed.material].albedo)
+    device = MobileDevice(capture.camera, truth.settings)
+    frames = {f.index: f for f in capture.frames() if f.index in eval_frames}
+    poses = {i: truth.poses[i] for i in frames}
+    truths = {i: augmentation_truth(scene, base_dir, capture.camera, poses[i], RenderSettings(spp=truth_spp, seed=99),
+                                    device, truth.states[i]) for i in frames}
+    gains0 = truth.states[0].gains()
+    objects: dict[tuple, VirtualObject] = {}
+    entries: dict[str, dict] = {}
+    acquisition = AcquisitionSettings(gbuffer=resolution)
+    for method in METHODS:
+        for name, quality in PRESETS.items():
+            key = tuple(quality.object_volume)
+            if key not in objects:
+                objects[key] = VirtualObject(mesh, placed.position, placed.scale, placed.rotate_y_deg,
+                                             ObjectMaterial("lambert", albedo), quality.object_volume)
+            settings = AugmentSettings(method=method, quality=quality, acquisition=acquisition)
+            entries[f"{method}/{name}"] = render_entry(cloud, capture.camera, objects[key], settings, frames, truths,
+                                                       gains0, repeats)
+    renderer = RealityRenderer(scene, base_dir, use_cache=False)
+    curve = mitsuba_equal_time(renderer, capture.camera, poses, truths)
+    for entry in entries.values():
+        point = at_time(curve, entry["frame_ms"])
+        entry["mitsuba_equal_time_spp"] = point["spp"]
+        entry["mitsuba_equal_time_delta_rel_rmse"] = point["delta_rel_rmse"]
+        entry["mitsuba_equal_time_delta_rel_rmse_noise_corrected"] = point["delta_rel_rmse_noise_corrected"]
+    high = PRESETS["high"]
+    converging = []
+    for passes in progressive:
+        settings = AugmentSettings(method="dit", quality=high, progressive=passes, acquisition=acquisition)
+        first = next(iter(frames))
+        augmenter = Augmenter(cloud, capture.camera, objects[tuple(high.object_volume)], settings)
+        start = time.perf_counter()
+        result = augmenter.render(frames[first])
+        figures = augmentation_errors(result.delta, result.augmented_reference, truths[first], gains0)
+        figures["delta_rel_rmse_noise_corrected"] = noise_corrected_rmse(
+            result.delta / gains0, truths[first].delta, truths[first].delta_noise, truths[first].changed_region())
+        converging.append({"passes": passes, "seconds": time.perf_counter() - start, **figures})
+    return {"machine": machine_info(), "backend": machine_info()["backend"], "resolution": list(resolution),
+            "capture": {"scan_frames": scan_frames, "orbit_frames": orbit_frames, "spp": spp,
+                        "depth": "dense", "points": len(cloud)},
+            "evaluated_frames": list(frames), "truth_spp": truth_spp,
+            "truth_relative_noise_delta": float(np.mean([t.report()["relative_noise_delta"] for t in truths.values()])),
+            "presets": {name: asdict(q) for name, q in PRESETS.items()},
+            "entries": entries, "mitsuba_curve": curve, "progressive_dit_high": converging}
+
+
+def table(figures: dict) -> Table:
+    """One row per method and preset."""
+    t = Table(title=f"nei-render ({figures['resolution'][0]}x{figures['resolution'][1]}, {figures['backend']})")
+    for column in ("entry", "frame ms", "Hz", "delta rel RMSE", "(noise-corr.)", "object rel RMSE",
+                   "Mitsuba same time", "(noise-corr.)"):
+        t.add_column(column, justify="left" if column == "entry" else "right")
+    for name, e in figures["entries"].items():
+        t.add_row(name, f"{e['frame_ms']:.0f}", f"{e['hz']:.1f}", f"{e['delta_rel_rmse']:.1%}",
+                  f"{e['delta_rel_rmse_noise_corrected']:.1%}", f"{e['object_rel_rmse']:.1%}",
+                  f"{e['mitsuba_equal_time_delta_rel_rmse']:.1%} @{e['mitsuba_equal_time_spp']}spp",
+                  f"{e['mitsuba_equal_time_delta_rel_rmse_noise_corrected']:.1%}")
+    for point in figures["progressive_dit_high"]:
+        t.add_row(f"dit/high x{point['passes']} passes", f"{point['seconds'] * 1e3:.0f}", "",
+                  f"{point['delta_rel_rmse']:.1%}", f"{point['delta_rel_rmse_noise_corrected']:.1%}",
+                  f"{point['object_rel_rmse']:.1%}", "", "")
+    return t
