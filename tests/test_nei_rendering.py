@@ -7,11 +7,10 @@ import numpy as np
 import pytest
 import trimesh
 
-from arlight.core import cubemap
+from arlight.core import cubemap, device_arrays
 from arlight.core.backend import mitsuba
 from arlight.core.mesh import TriangleMesh
 from arlight.core.pointcloud_io import PointCloud
-from arlight.nei import device_arrays
 from arlight.nei.cone_tracing import VoxelConeTracer
 from arlight.nei.differential_background import DifferentialPlan
 from arlight.nei.distance_impostor import DistanceImpostor

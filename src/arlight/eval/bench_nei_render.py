@@ -6,8 +6,8 @@ vct) and preset (low, med, high). Each entry reports table 7.2's step times (med
 measured frames, after a warm-up pass that compiles the kernels), the frame time, and its
 errors against the path-traced ground truth of the same frames; Mitsuba's differential
 rendering at the same wall time (L_r and L_{r+v} with the same seeds) gives the baseline.
-Errors are also given with the ground truth's own Monte Carlo noise taken out of them
-(``*_noise_corrected``: the truth's per-pixel variance subtracted from the mean squared error).
+Difference images are compared as :mod:`arlight.eval.augmentation_metrics` describes (blurred
+alike, and with the truth's remaining variance taken out: ``*_noise_corrected``).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from rich.table import Table
 
 from arlight.capture import open_capture
 from arlight.core.timing import StepTimer
-from arlight.eval.augmentation_metrics import augmentation_errors, relative_rmse
+from arlight.eval.augmentation_metrics import BLUR_PX, augmentation_errors, difference_errors
 from arlight.eval.machine import machine_info
 from arlight.nei.acquisition import AcquisitionSettings
 from arlight.nei.augment_outputs import timing_figures
@@ -38,19 +38,6 @@ from arlight.world.renderer import RealityRenderer, RenderSettings
 from arlight.world.trajectory import default_orbit, default_scan
 
 MITSUBA_SPP = (1, 2, 4, 8, 16, 32, 64)
-
-
-def noise_corrected_rmse(estimate: np.ndarray, truth: np.ndarray, truth_noise: np.ndarray,
-                         region: np.ndarray) -> float:
-    """Relative RMSE against the noise-free truth, estimated by subtracting the truth's variance
-    (``truth_noise`` is its per-pixel standard error) from both the squared error and the
-    squared truth. NaN for an empty region."""
-    if not region.any():
-        return float("nan")
-    variance = float(np.mean(truth_noise[region] ** 2))
-    error = max(float(np.mean((estimate[region] - truth[region]) ** 2)) - variance, 0.0)
-    power = max(float(np.mean(truth[region] ** 2)) - variance, 1e-12)
-    return float(np.sqrt(error / power))
 
 
 def simulate_office(out: Path, scan_frames: int, orbit_frames: int, resolution: tuple[int, int], spp: int):
@@ -76,9 +63,9 @@ def mitsuba_equal_time(renderer: RealityRenderer, camera, poses: dict, truths: d
             start = time.perf_counter()
             _, _, delta, _ = renderer.render_difference(camera, poses[index], RenderSettings(spp=spp, seed=1000 + spp))
             times.append(time.perf_counter() - start)
-            region = frame_truth.changed_region()
-            raw.append(relative_rmse(delta, frame_truth.delta, region))
-            corrected.append(noise_corrected_rmse(delta, frame_truth.delta, frame_truth.delta_noise, region))
+            errors = difference_errors(delta, frame_truth)
+            raw.append(errors["delta_rel_rmse"])
+            corrected.append(errors["delta_rel_rmse_noise_corrected"])
         curve.append({"spp": spp, "ms": float(np.median(times) * 1e3), "delta_rel_rmse": float(np.mean(raw)),
                       "delta_rel_rmse_noise_corrected": float(np.mean(corrected))})
     return curve
@@ -105,12 +92,7 @@ def render_entry(cloud, camera, obj, settings: AugmentSettings, frames: dict, tr
         for index, frame in frames.items():
             result = augmenter.render(frame)
             if repeat == 0:
-                frame_truth = truths[index]
-                figures = augmentation_errors(result.delta, result.augmented_reference, frame_truth, gains0)
-                region = frame_truth.changed_region()
-                figures["delta_rel_rmse_noise_corrected"] = noise_corrected_rmse(
-                    result.delta / gains0, frame_truth.delta, frame_truth.delta_noise, region)
-                errors.append(figures)
+                errors.append(augmentation_errors(result.delta, result.augmented_reference, truths[index], gains0))
     entry = timing_figures(augmenter.timer)
     entry.update({key: float(np.mean([e[key] for e in errors])) for key in
                   ("delta_rel_rmse", "delta_rel_rmse_noise_corrected", "object_rel_rmse")})
@@ -119,7 +101,7 @@ def render_entry(cloud, camera, obj, settings: AugmentSettings, frames: dict, tr
 
 
 def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tuple[int, int] = (320, 180),
-        spp: int = 16, truth_spp: int = 256, eval_frames: tuple[int, ...] = (52, 56), repeats: int = 2,
+        spp: int = 16, truth_spp: int = 512, eval_frames: tuple[int, ...] = (52, 56), repeats: int = 2,
         progressive: tuple[int, ...] = (1, 4, 16)) -> dict:
     """Run the benchmark; returns the figures (also written to ``out/nei-render.json``)."""
     scene, base_dir, capture, truth, cloud = simulate_office(out, scan_frames, orbit_frames, resolution, spp)
@@ -160,13 +142,11 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
         start = time.perf_counter()
         result = augmenter.render(frames[first])
         figures = augmentation_errors(result.delta, result.augmented_reference, truths[first], gains0)
-        figures["delta_rel_rmse_noise_corrected"] = noise_corrected_rmse(
-            result.delta / gains0, truths[first].delta, truths[first].delta_noise, truths[first].changed_region())
         converging.append({"passes": passes, "seconds": time.perf_counter() - start, **figures})
     return {"machine": machine_info(), "backend": machine_info()["backend"], "resolution": list(resolution),
             "capture": {"scan_frames": scan_frames, "orbit_frames": orbit_frames, "spp": spp,
                         "depth": "dense", "points": len(cloud)},
-            "evaluated_frames": list(frames), "truth_spp": truth_spp,
+            "evaluated_frames": list(frames), "truth_spp": truth_spp, "difference_blur_px": BLUR_PX,
             "truth_relative_noise_delta": float(np.mean([t.report()["relative_noise_delta"] for t in truths.values()])),
             "presets": {name: asdict(q) for name, q in PRESETS.items()},
             "entries": entries, "mitsuba_curve": curve, "progressive_dit_high": converging}

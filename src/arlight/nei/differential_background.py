@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
-from arlight.nei import device_arrays
 from arlight.nei.environment_query import EnvironmentQuery, cone_solid_angle
 from arlight.nei.object_volume import ObjectVolume
 from arlight.nei.surface_sampling import cosine_directions, lane_rng

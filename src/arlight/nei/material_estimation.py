@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
-from arlight.nei import device_arrays
 from arlight.nei.environment_query import EnvironmentQuery, cone_solid_angle
 from arlight.nei.surface_sampling import cosine_directions, lane_rng
 

@@ -11,8 +11,7 @@ from typing import Literal
 
 import numpy as np
 
-from arlight.core import sampling
-from arlight.nei import device_arrays
+from arlight.core import device_arrays, sampling
 from arlight.nei.environment_query import EnvironmentQuery, cone_solid_angle
 from arlight.nei.surface_sampling import cosine_directions, lane_rng
 from arlight.nei.virtual_object import PrimaryHits, VirtualObject

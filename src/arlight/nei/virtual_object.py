@@ -9,12 +9,11 @@ from typing import Literal
 
 import numpy as np
 
-from arlight.core import brdf
+from arlight.core import brdf, device_arrays
 from arlight.core.backend import mitsuba
 from arlight.core.cameras import PinholeCamera, camera_rays, pixel_grid
 from arlight.core.mesh import TriangleMesh
 from arlight.core.pose import invert
-from arlight.nei import device_arrays
 from arlight.nei.object_volume import ObjectVolume
 
 MaterialKind = Literal["lambert", "phong", "metal"]

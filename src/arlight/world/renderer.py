@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
 from arlight.core.cameras import Camera, camera_rays, pixel_grid
 from arlight.core.pose import invert, transform_points
@@ -63,8 +64,7 @@ class Render:
 
 
 def _mi_rays(mi, origins: np.ndarray, directions: np.ndarray):
-    o, d = origins.astype(np.float32), directions.astype(np.float32)
-    return mi.Ray3f(mi.Point3f(o[:, 0], o[:, 1], o[:, 2]), mi.Vector3f(d[:, 0], d[:, 1], d[:, 2]))
+    return mi.Ray3f(device_arrays.points(origins), device_arrays.vectors(directions))
 
 
 def _to_numpy(vector) -> np.ndarray:
@@ -133,6 +133,8 @@ class RealityRenderer:
         of the per-sample difference scene k - scene 0.
         """
         mi = mitsuba()
+        import drjit as dr
+
         integrator = self._integrator(settings.max_depth)
         pixels = pixel_grid(camera.width, camera.height)
         count = len(pixels)
@@ -150,7 +152,9 @@ class RealityRenderer:
             rays = _mi_rays(mi, origins, directions)
             values = []
             for scene in scenes:
-                sampler.seed(settings.seed * 1_000_003 + launch, batch * count)
+                # an opaque seed: a literal one is compiled into the path tracer's kernel, which
+                # was then compiled again for every seed (about a second a render on 2 cores)
+                sampler.seed(dr.opaque(mi.UInt32, (settings.seed * 1_000_003 + launch) % (1 << 32)), batch * count)
                 value, _, _ = integrator.sample(scene, sampler, rays)
                 samples = np.where(valid[:, None], _to_numpy(value), 0.0).reshape(batch, count, 3)
                 values.append(np.nan_to_num(samples.astype(np.float64), nan=0.0, posinf=0.0))

@@ -61,9 +61,10 @@ def default_orbit(scene: Scene, seed: int = 0) -> Orbit:
 @dataclass(frozen=True)
 class RoomScan:
     """Environment acquisition (thesis section 7.6.1): the user walks a circle of ``radius``
-    metres around ``centre`` (3,) at eye ``height``, facing outwards, and tilts the device
-    between ``pitch_deg`` (down, up) degrees three times a turn, so that walls, floor and
-    ceiling are all seen. ``shake_m``: amplitude of the hand's tremor."""
+    metres around ``centre`` (3,) at eye ``height``, turning the device twice a lap (facing out,
+    then in across the room, each twice) and tilting it between ``pitch_deg`` (down, up) degrees
+    three times a lap, so that walls, floor and the whole ceiling, lights included, are seen.
+    ``shake_m``: amplitude of the hand's tremor."""
 
     centre: tuple[float, float, float]
     radius: float = 0.8
@@ -83,8 +84,9 @@ class RoomScan:
         eyes = np.stack([centre[0] + self.radius * np.cos(walk), np.full(count, self.height),
                          centre[2] + self.radius * np.sin(walk)], axis=1)
         eyes += self.shake_m * rng.standard_normal((count, 3))
-        outwards = np.stack([np.cos(walk) * np.cos(pitch), np.sin(pitch), np.sin(walk) * np.cos(pitch)], axis=1)
-        return np.stack([look_at(eye, eye + direction) for eye, direction in zip(eyes, outwards)])
+        yaw = 2 * walk
+        view = np.stack([np.cos(yaw) * np.cos(pitch), np.sin(pitch), np.sin(yaw) * np.cos(pitch)], axis=1)
+        return np.stack([look_at(eye, eye + direction) for eye, direction in zip(eyes, view)])
 
 
 def default_scan(scene: Scene, seed: int = 0) -> RoomScan:

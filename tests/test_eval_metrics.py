@@ -1,0 +1,27 @@
+import numpy as np
+
+from arlight.eval.augmentation_metrics import difference_errors
+from arlight.world.groundtruth import AugmentationTruth
+from arlight.world.renderer import Render
+
+
+def noisy_truth(sigma: float, seed: int = 0) -> tuple[AugmentationTruth, np.ndarray]:
+    """A soft square shadow of depth 0.5 on a background of 1, its path-traced truth with
+    Gaussian noise of standard error ``sigma`` per pixel."""
+    rng = np.random.default_rng(seed)
+    y, x = np.mgrid[0:64, 0:64]
+    clean = -0.5 * np.exp(-(((x - 32) / 10.0) ** 2 + ((y - 32) / 10.0) ** 2))[..., None].repeat(3, axis=2)
+    noise = np.full(clean.shape, sigma)
+    background = np.ones(clean.shape)
+    truth = AugmentationTruth(Render(background, noise, None), Render(background + clean, noise, None),
+                              np.zeros((64, 64)), clean + rng.normal(0, sigma, clean.shape), noise, background)
+    return truth, clean
+
+
+def test_noise_corrected_difference_error_sees_through_the_truths_noise():
+    truth, clean = noisy_truth(0.1)
+    perfect = difference_errors(clean, truth)
+    assert perfect["delta_rel_rmse"] > 0.06  # the noisy truth makes a perfect answer look wrong
+    assert perfect["delta_rel_rmse_noise_corrected"] < 0.04
+    half = difference_errors(0.5 * clean, truth)
+    assert abs(half["delta_rel_rmse_noise_corrected"] - 0.5) < 0.05  # half the shadow: 50 % error
