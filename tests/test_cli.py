@@ -1,3 +1,4 @@
+import cv2
 import numpy as np
 import pytest
 from typer.testing import CliRunner
@@ -105,6 +106,18 @@ def test_capture_command_on_a_simulated_capture(tmp_path, monkeypatch):
         assert (out / name).is_file(), name
     augment_timing = json.loads((out / "timing.json").read_text())
     assert augment_timing["frames"] == 2 and augment_timing["steps_ms"]["render_object"] > 0
+    # an object far outside the room changes nothing: composition and C_t^-1 give the frame back
+    far = tmp_path / "far"
+    result = runner.invoke(app, ["augment", str(recon), "--object", "builtin:object", "--at", "50,50,50",
+                                 "--quality", "low", "--frames", "2", "--out", str(far)])
+    assert result.exit_code == 0, result.output
+    from arlight.capture import open_capture
+    from arlight.core.colour import gamma_to_linear, linear_to_gamma
+    from arlight.core.image_io import read_image
+
+    frame = open_capture(capture)[2]  # averaged to G-buffer size in linear light, as the pipeline does
+    original = linear_to_gamma(cv2.resize(gamma_to_linear(frame.colour_ldr), (64, 36), interpolation=cv2.INTER_AREA))
+    assert np.abs(read_image(far / "frames" / "000002.png") - original).max() < 1.5 / 255
     bad = runner.invoke(app, ["augment", str(tmp_path), "--at", "0,0,0", "--out", str(out)])
     assert bad.exit_code == 1 and "reconstruction.json: missing" in bad.output
     bad = runner.invoke(app, ["augment", str(recon), "--at", "0,0,0", "--method", "nope", "--out", str(out)])

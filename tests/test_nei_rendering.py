@@ -207,3 +207,25 @@ def test_device_round_trip():
     values = np.arange(12, dtype=np.float64).reshape(4, 3)
     np.testing.assert_array_equal(device_arrays.host(device_arrays.points(values)), values)
     assert isinstance(device_arrays.floats(np.ones(3)), mi.Float)
+
+
+def directional_albedo_at_normal_incidence(reflectance) -> np.ndarray:
+    """Integral of f cos over the hemisphere for wo = n, by a midpoint rule in (cos theta, phi)."""
+    cos_theta, phi = np.meshgrid((np.arange(400) + 0.5) / 400, (np.arange(200) + 0.5) / 200 * 2 * np.pi,
+                                 indexing="ij")
+    sin_theta = np.sqrt(1 - cos_theta**2)
+    wi = np.stack([sin_theta * np.cos(phi), sin_theta * np.sin(phi), cos_theta], -1).reshape(-1, 3)
+    wo = np.tile([0.0, 0.0, 1.0], (len(wi), 1))
+    values = reflectance.eval(wi, wo) * wi[:, 2:3]
+    return values.mean(axis=0) * 2 * np.pi  # d omega = d cos theta d phi over [0, 1] x [0, 2 pi]
+
+
+@pytest.mark.parametrize("material", [ObjectMaterial("phong", (0.3, 0.2, 0.1), specular=0.5, exponent=40.0),
+                                      ObjectMaterial("metal", exponent=60.0)])
+def test_glossy_objects_in_a_white_furnace_reflect_their_directional_albedo(material):
+    _, impostor, centre = furnace(1.0)
+    obj = VirtualObject(sphere_mesh(0.2), centre - [0, 0.2, 0], material=material)
+    normal = np.tile([0.0, 1.0, 0.0], (400, 1))
+    hits = PrimaryHits(np.ones(400, bool), np.tile(obj.centre + [0.0, 0.2, 0.0], (400, 1)), normal, normal)
+    radiance = shade_object(obj, hits, EnvironmentMapQuery(impostor), 64, "none").mean(axis=0)
+    np.testing.assert_allclose(radiance, directional_albedo_at_normal_incidence(material.brdf()), rtol=0.03)
