@@ -54,8 +54,11 @@ def simulate_office(out: Path, scan_frames: int, orbit_frames: int, resolution: 
 
 
 def mitsuba_equal_time(renderer: RealityRenderer, camera, poses: dict, truths: dict) -> list[dict]:
-    """Mitsuba's differential rendering at increasing spp: wall time (median over the frames)
-    and the difference image's errors, as for our entries."""
+    """Mitsuba's differential rendering at increasing spp: wall time (median over the frames,
+    after one untimed render that compiles its kernels) and the difference image's errors, as
+    for our entries."""
+    first = next(iter(truths))
+    renderer.render_difference(camera, poses[first], RenderSettings(spp=1, seed=999))
     curve = []
     for spp in MITSUBA_SPP:
         times, raw, corrected = [], [], []
