@@ -1,0 +1,102 @@
+"""A DNFI client (thesis section 5.3, chapter 6): its own camera view of the room with the
+virtual objects, lit by the broadcast light model: G-buffer, shadow maps, tiled light culling,
+differential shading. The camera image is the synthetic world's path-traced view (the real
+camera's frame in a real deployment); its known geometry is the reconstructed scene.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from arlight.core.cameras import PinholeCamera
+from arlight.core.timing import StepTimer
+from arlight.dnfi.client_gbuffer import ClientGBuffer, ClientObject, client_gbuffer, virtual_scene
+from arlight.dnfi.client_shading import ShadedFrame, shade
+from arlight.dnfi.light_culling import Strategy, TileGrid, cull
+from arlight.dnfi.light_model import LightModel
+from arlight.dnfi.shadow_maps import ShadowMaps
+from arlight.world.mitsuba_scene import load_scene_mesh
+from arlight.world.renderer import RealityRenderer, RenderSettings
+from arlight.world.scene import Scene
+
+CLIENT_STEPS = ("gbuffer", "shadow_maps", "culling", "shading")
+
+
+@dataclass(frozen=True)
+class ClientSettings:
+    """tile: pixels per tile side (8 to 32); shadow_resolution: texels per map side;
+    slices_per_frame: shadow-map slices of each kind updated per frame (None: all);
+    prt_resolution: cube-map texels per side of the PRT precomputation; background_spp:
+    samples per pixel of the simulated camera image."""
+
+    culling: Strategy = "npc"
+    tile: int = 16
+    shadow_resolution: int = 128
+    slices_per_frame: int | None = 1
+    prt_resolution: int = 16
+    background_spp: int = 8
+
+
+@dataclass
+class ClientFrame:
+    """One rendered frame: the shading result, its G-buffer and the camera image behind it."""
+
+    shaded: ShadedFrame
+    gbuffer: ClientGBuffer
+    background: np.ndarray
+
+
+class ClientRenderer:
+    """Renders ``scene``'s virtual objects into ``camera``'s view; steps timed into :attr:`timer`."""
+
+    def __init__(self, scene: Scene, base_dir: Path, camera: PinholeCamera,
+                 settings: ClientSettings = ClientSettings()) -> None:
+        self.scene, self.camera, self.settings = scene, camera, settings
+        self.world = RealityRenderer(scene, base_dir)
+        self.objects = [ClientObject.prepare(load_scene_mesh(o.mesh, base_dir).placed(o.position, o.scale,
+                                                                                    o.rotate_y_deg),
+                                             scene.materials[o.material].albedo, settings.prt_resolution)
+                        for o in scene.virtual_objects]
+        if not self.objects:
+            raise ValueError(f"scene {scene.name!r} has no virtual objects to render")
+        self._scenes = [virtual_scene([o]) for o in self.objects]
+        low, high = np.asarray(scene.room_min), np.asarray(scene.room_max)
+        room = np.array([[x, y, z] for x in (low[0], high[0]) for y in (low[1], high[1]) for z in (low[2], high[2])])
+        self.maps = ShadowMaps(self.world.mitsuba_scene("real"), virtual_scene(self.objects),
+                               np.stack([o.box_corners() for o in self.objects]), room, settings.shadow_resolution)
+        self.timer = StepTimer()
+
+    def background(self, world_from_camera: np.ndarray) -> np.ndarray:
+        """The camera's image of the room without the objects (path traced, cached)."""
+        return self.world.render(self.camera, world_from_camera, RenderSettings(spp=self.settings.background_spp),
+                                 "real").radiance
+
+    def prepare(self, model: LightModel, world_from_camera: np.ndarray) -> tuple[ClientGBuffer, np.ndarray]:
+        """The frame's G-buffer and camera image; shadow maps follow the model's VALs."""
+        if len(model.sh) < len(self.objects):
+            raise ValueError(f"the light model has SH for {len(model.sh)} objects, the scene has {len(self.objects)}")
+        background = self.background(world_from_camera)
+        with self.timer.step("gbuffer"):
+            real = self.world.gbuffer(self.camera, world_from_camera, "real")
+            gbuffer = client_gbuffer(self.camera, world_from_camera, real, self.objects, self._scenes, model.sh)
+        with self.timer.step("shadow_maps"):
+            self.maps.update(model.positions, self.settings.slices_per_frame)
+        return gbuffer, background
+
+    def light(self, gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, world_from_camera: np.ndarray,
+              culling: Strategy | None = None) -> ShadedFrame:
+        """Cull and shade a prepared frame (``culling`` overrides the settings' strategy)."""
+        with self.timer.step("culling"):
+            grid = TileGrid.from_depth(gbuffer.depth, self.settings.tile)
+            lists = cull(culling or self.settings.culling, grid, self.camera, world_from_camera,
+                         model.positions.astype(np.float64), model.normals.astype(np.float64), self.maps.frusta)
+        with self.timer.step("shading"):
+            return shade(gbuffer, background, model, self.maps, grid, lists)
+
+    def render(self, model: LightModel, world_from_camera: np.ndarray, culling: Strategy | None = None) -> ClientFrame:
+        """Render one frame with ``model``."""
+        gbuffer, background = self.prepare(model, world_from_camera)
+        return ClientFrame(self.light(gbuffer, background, model, world_from_camera, culling), gbuffer, background)

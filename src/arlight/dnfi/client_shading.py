@@ -1,0 +1,118 @@
+"""Tiled differential shading on the client (thesis eq. 5.4, 5.5 and 5.11), one Dr.Jit kernel.
+
+Every pixel walks its tile's compacted light list. For light j inside its depth range, with
+L_VAL,j = rho / pi * pi I_j cos(theta_i) cos(theta_j) / (pi r^2 + A_j) (eq. 5.5, Lambertian):
+
+    virtual pixels:  L = L_I + sum_j V_j V-hat_j L_VAL,j
+    real pixels:     L = L_b - sum_j V_j (1 - V-hat_j) L_VAL,j
+
+V and V-hat come from the real and the virtual shadow map of the light (one lookup each, depth
+bias relative to the depth). A (pixel, light) pair facing each other counts as a visibility
+test (thesis figure 6.10b).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from arlight.core import device_arrays
+from arlight.core.backend import mitsuba
+from arlight.dnfi.client_gbuffer import ClientGBuffer
+from arlight.dnfi.light_culling import LightLists, TileGrid
+from arlight.dnfi.light_model import LightModel
+from arlight.dnfi.shadow_maps import ShadowMaps
+
+
+@dataclass
+class ShadedFrame:
+    """radiance: (H, W, 3) the augmented image (linear); evaluated: (pixel, light) pairs the
+    lists made the pixels look at; visibility_tests: pairs facing each other (shadow lookups)."""
+
+    radiance: np.ndarray
+    evaluated: int
+    visibility_tests: int
+
+
+def _uints(values: np.ndarray):
+    mi = mitsuba()
+    import drjit as dr
+
+    return dr.gather(mi.UInt32, mi.UInt32(np.ascontiguousarray(values, np.uint32)),
+                     dr.arange(mi.UInt32, len(values)))
+
+
+def _finite(depth_maps: np.ndarray) -> np.ndarray:
+    """Depth maps flattened, 'nothing hit' (inf) as the largest float32-safe depth."""
+    return np.where(np.isfinite(depth_maps), depth_maps, 3.0e38).ravel()
+
+
+def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, maps: ShadowMaps, grid: TileGrid,
+          lists: LightLists) -> ShadedFrame:
+    """Shade every pixel of ``gbuffer`` over the camera image ``background`` (H, W, 3)."""
+    mi = mitsuba()
+    import drjit as dr
+
+    h, w = gbuffer.depth.shape
+    hit = np.isfinite(gbuffer.depth).ravel()
+    tile = grid.tile_of_pixels(h, w).ravel()
+    offsets = lists.offsets
+    start, end = offsets[tile], np.where(hit, offsets[tile + 1], offsets[tile])
+    x = device_arrays.points(gbuffer.position.reshape(-1, 3))
+    n = device_arrays.vectors(gbuffer.normal.reshape(-1, 3))
+    rho = device_arrays.vectors(gbuffer.reflectance.reshape(-1, 3))
+    z = device_arrays.floats(np.where(hit, gbuffer.depth.ravel(), 0.0))
+    virtual = device_arrays.floats(gbuffer.virtual.ravel().astype(np.float32)) > 0.5
+    light_index = _uints(lists.lights) if lists.entries else _uints(np.zeros(1))
+    z_start = device_arrays.floats(lists.z_start if lists.entries else np.zeros(1))
+    z_end = device_arrays.floats(lists.z_end if lists.entries else np.zeros(1))
+    positions = device_arrays.floats(model.positions.ravel())
+    normals = device_arrays.floats(model.normals.ravel())
+    intensity = device_arrays.floats(model.intensity.ravel())
+    area = device_arrays.floats(model.area)
+    table = device_arrays.floats(maps.frusta_table().ravel())
+    real_maps, virtual_maps = device_arrays.floats(_finite(maps.real)), device_arrays.floats(_finite(maps.virtual))
+    resolution, bias = maps.resolution, float(maps.bias)
+
+    def vec(array, j):
+        return mi.Vector3f(*[dr.gather(mi.Float, array, j * 3 + c) for c in range(3)])
+
+    def cond(i, stop, total, tests):
+        return i < stop
+
+    def body(i, stop, total, tests):
+        j = dr.gather(mi.UInt32, light_index, i)
+        in_range = (z >= dr.gather(mi.Float, z_start, i)) & (z <= dr.gather(mi.Float, z_end, i))
+        d = vec(positions, j) - x
+        r2 = dr.squared_norm(d)
+        wi = d * dr.rsqrt(dr.maximum(r2, 1e-12))
+        cos_i, cos_j = dr.dot(n, wi), -dr.dot(vec(normals, j), wi)
+        facing = in_range & (cos_i > 0) & (cos_j > 0)
+        radiance = rho * vec(intensity, j) * (cos_i * cos_j / (dr.pi * r2 + dr.gather(mi.Float, area, j)))
+        row = [dr.gather(mi.Float, table, j * 16 + k) for k in range(16)]
+        lx = row[0] * x.x + row[1] * x.y + row[2] * x.z + row[3]
+        ly = row[4] * x.x + row[5] * x.y + row[6] * x.z + row[7]
+        lz = row[8] * x.x + row[9] * x.y + row[10] * x.z + row[11]
+        u = lx / (dr.maximum(lz, 1e-9) * row[12])
+        v = ly / (dr.maximum(lz, 1e-9) * row[12])
+        inside = (lz > 1e-9) & (dr.abs(u) <= 1.0) & (dr.abs(v) <= 1.0) & (row[15] < 0.5)
+        column = dr.clip(mi.UInt32(dr.floor((u + 1.0) * 0.5 * resolution)), 0, resolution - 1)
+        line = dr.clip(mi.UInt32(dr.floor((v + 1.0) * 0.5 * resolution)), 0, resolution - 1)
+        texel = (j * resolution + line) * resolution + column
+        lookup = facing & inside
+        lit_real = ~lookup | (lz <= dr.gather(mi.Float, real_maps, texel, lookup) * (1.0 + bias))
+        lit_virtual = ~lookup | (lz <= dr.gather(mi.Float, virtual_maps, texel, lookup) * (1.0 + bias))
+        real_visible, virtual_visible = mi.Float(lit_real), mi.Float(lit_virtual)
+        factor = dr.select(virtual, real_visible * virtual_visible, -real_visible * (1.0 - virtual_visible))
+        total = total + dr.select(facing, radiance * factor, 0.0)
+        return i + 1, stop, total, tests + mi.UInt32(facing)
+
+    lanes = h * w
+    state = (_uints(start), _uints(end), dr.zeros(mi.Vector3f, lanes), dr.zeros(mi.UInt32, lanes))
+    _, _, total, tests = dr.while_loop(state, cond, body, labels=("i", "stop", "total", "tests"),
+                                       label="tiled differential shading")
+    base = np.where(gbuffer.virtual.ravel()[:, None], gbuffer.indirect.reshape(-1, 3), background.reshape(-1, 3))
+    radiance = base + device_arrays.host(total)
+    return ShadedFrame(radiance.reshape(h, w, 3).astype(np.float32), int((end - start).sum()),
+                       int(np.asarray(tests, np.int64).sum()))

@@ -1,0 +1,269 @@
+"""Tiled light culling for differential shading (thesis section 5.3 and chapter 6).
+
+The screen is cut into square tiles; each tile's frustum spans its pixels between the nearest
+and farthest depth in it. A VAL matters to a tile only if it can change a pixel there:
+
+- ``hemisphere`` (section 5.3, the baseline): the tile frustum is not entirely behind the VAL;
+- ``npc`` (section 6.2): also, the tile frustum meets the VAL's light frustum (the shadow
+  frustum fitted to the virtual objects, outside which it casts no virtual shadow and lights no
+  virtual surface). The tile's centre ray, from its nearest to its farthest depth, goes into the
+  light's normalised projection coordinates and meets the unit box grown by the conservative
+  offset: the largest distance of a projected tile corner from that segment, so that the whole
+  tile frustum is covered;
+- ``tll`` (section 6.3): tiled light lists, per tile the lights with the depth range [z_start,
+  z_end] in which the light frustum crosses the tile: the exact range of the intersection of the
+  two convex volumes, entered through the light frustum's front faces and left through its back
+  faces (a camera inside a light frustum starts the range at 0, as the thesis's face counting
+  does). Pixels outside their light's range skip it, so no G-buffer depth bounds are needed
+  (forward shading).
+
+All tests are conservative: they only drop lights whose contribution is zero. The lists are
+compacted per tile: ``offsets`` (tiles + 1) into ``lights``, ``z_start``, ``z_end``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from arlight.core.cameras import PinholeCamera
+from arlight.dnfi.shadow_maps import LightFrustum
+
+Strategy = Literal["none", "hemisphere", "npc", "tll"]
+STRATEGIES = ("none", "hemisphere", "npc", "tll")
+
+
+@dataclass
+class TileGrid:
+    """tile: pixels per side; columns, rows: tiles; z_min, z_max: (rows, columns) depth bounds of
+    the tile's surfaces (camera z, metres; inf / -inf where a tile shows nothing)."""
+
+    tile: int
+    columns: int
+    rows: int
+    z_min: np.ndarray
+    z_max: np.ndarray
+
+    @classmethod
+    def from_depth(cls, depth: np.ndarray, tile: int) -> "TileGrid":
+        """Tiles over a depth image (H, W) (camera z, inf where nothing was hit)."""
+        h, w = depth.shape
+        rows, columns = -(-h // tile), -(-w // tile)
+        padded = np.full((rows * tile, columns * tile), np.inf)
+        padded[:h, :w] = depth
+        blocks = padded.reshape(rows, tile, columns, tile)
+        finite = np.isfinite(blocks)
+        z_min = np.where(finite, blocks, np.inf).min(axis=(1, 3))
+        z_max = np.where(finite, blocks, -np.inf).max(axis=(1, 3))
+        return cls(tile, columns, rows, z_min, z_max)
+
+    def tile_of_pixels(self, height: int, width: int) -> np.ndarray:
+        """Tile index (row-major) of every pixel: (H, W) int64."""
+        rows = np.arange(height) // self.tile
+        columns = np.arange(width) // self.tile
+        return rows[:, None] * self.columns + columns[None, :]
+
+    def corner_rays(self, camera: PinholeCamera) -> np.ndarray:
+        """Camera-space directions with z = 1 through each tile's 4 corners: (tiles, 4, 3)."""
+        r, c = np.meshgrid(np.arange(self.rows), np.arange(self.columns), indexing="ij")
+        x0, y0 = c.ravel() * self.tile - 0.5, r.ravel() * self.tile - 0.5
+        x1, y1 = x0 + self.tile, y0 + self.tile
+        xs = np.stack([x0, x1, x1, x0], axis=1)
+        ys = np.stack([y0, y0, y1, y1], axis=1)
+        return np.stack([(xs - camera.cx) / camera.fx, (ys - camera.cy) / camera.fy, np.ones_like(xs)], axis=2)
+
+
+@dataclass
+class LightLists:
+    """Compacted per-tile lists: offsets (tiles + 1,), lights (E,) int32, z_start, z_end (E,)
+    float32 camera depths (0 and inf for strategies without depth ranges)."""
+
+    offsets: np.ndarray
+    lights: np.ndarray
+    z_start: np.ndarray
+    z_end: np.ndarray
+
+    @classmethod
+    def from_mask(cls, keep: np.ndarray, z_start: np.ndarray | None = None,
+                  z_end: np.ndarray | None = None) -> "LightLists":
+        """From a (tiles, M) bool mask (and optional (tiles, M) depth ranges)."""
+        tiles, lights = np.nonzero(keep)
+        offsets = np.concatenate([[0], np.cumsum(keep.sum(axis=1))]).astype(np.int64)
+        start = np.zeros(len(tiles)) if z_start is None else z_start[tiles, lights]
+        end = np.full(len(tiles), np.inf) if z_end is None else z_end[tiles, lights]
+        return cls(offsets, lights.astype(np.int32), start.astype(np.float32), end.astype(np.float32))
+
+    @property
+    def entries(self) -> int:
+        return len(self.lights)
+
+
+def tile_corners_world(grid: TileGrid, camera: PinholeCamera, world_from_camera: np.ndarray) -> np.ndarray:
+    """The 8 corners of every tile frustum between its depth bounds, world space: (tiles, 8, 3)
+    (near corners first; tiles showing nothing get zero-size frusta at the camera)."""
+    rays = grid.corner_rays(camera)
+    near = np.where(np.isfinite(grid.z_min), grid.z_min, 0.0).ravel()
+    far = np.where(np.isfinite(grid.z_max), grid.z_max, 0.0).ravel()
+    local = np.concatenate([rays * near[:, None, None], rays * far[:, None, None]], axis=1)
+    return local @ world_from_camera[:3, :3].T + world_from_camera[:3, 3]
+
+
+def hemisphere_mask(corners: np.ndarray, positions: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """(tiles, M): some corner of the tile frustum is in front of the VAL's plane."""
+    offsets = corners[:, None, :, :] - positions[None, :, None, :]
+    return np.any(np.einsum("tmkc,mc->tmk", offsets, normals) > 0, axis=2)
+
+
+def npc_mask(corners: np.ndarray, frusta: list[LightFrustum]) -> np.ndarray:
+    """(tiles, M): the tile frustum may meet the light frustum (see the module docstring)."""
+    tiles = len(corners)
+    keep = np.ones((tiles, len(frusta)), bool)
+    flat = corners.reshape(-1, 3)
+    for j, frustum in enumerate(frusta):
+        if frustum.everywhere:
+            continue
+        npc, depth = frustum.to_npc(flat)
+        npc, depth = npc.reshape(tiles, 8, 3), depth.reshape(tiles, 8)
+        start, end = npc[:, :4].mean(axis=1), npc[:, 4:].mean(axis=1)  # the centre ray's ends
+        # the largest distance of a corner from the segment bounds the tile's cross-section
+        direction = end - start
+        length2 = np.maximum(np.sum(direction * direction, axis=1), 1e-18)
+        along = np.clip(np.einsum("tkc,tc->tk", npc - start[:, None], direction) / length2[:, None], 0, 1)
+        closest = start[:, None] + along[..., None] * direction[:, None]
+        offset = np.sqrt(np.max(np.sum((npc - closest) ** 2, axis=2), axis=1))
+        low = np.array([-1.0, -1.0, 0.0])[None] - offset[:, None]
+        high = np.array([1.0, 1.0, 1.0])[None] + offset[:, None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / np.where(np.abs(direction) > 1e-12, direction, 1e-12)
+        t0, t1 = (low - start) * inv, (high - start) * inv
+        enter = np.max(np.minimum(t0, t1), axis=1)
+        leave = np.min(np.maximum(t0, t1), axis=1)
+        meets = (enter <= leave) & (leave >= 0) & (enter <= 1)
+        behind = np.any(depth <= 1e-6, axis=1)  # a corner behind the light: projection breaks down
+        keep[:, j] = meets | behind
+    return keep
+
+
+def _frustum_planes(frustum: LightFrustum) -> np.ndarray:
+    """The light frustum as 6 inward half-spaces n.x + d >= 0 in world space: (6, 4)."""
+    c = frustum.corners()  # near: (-,-), (+,-), (-,+), (+,+); far likewise
+    centre = c.mean(axis=0)
+    faces = [(0, 1, 3), (4, 6, 7), (0, 2, 6), (1, 5, 7), (0, 4, 5), (2, 3, 7)]
+    planes = []
+    for a, b, d in faces:
+        n = np.cross(c[b] - c[a], c[d] - c[a])
+        n /= np.linalg.norm(n)
+        if np.dot(n, centre - c[a]) < 0:
+            n = -n
+        planes.append([*n, -np.dot(n, c[a])])
+    return np.asarray(planes)
+
+
+FRUSTUM_EDGES = np.array([[0, 1], [1, 3], [3, 2], [2, 0], [4, 5], [5, 7], [7, 6], [6, 4],
+                          [0, 4], [1, 5], [2, 6], [3, 7]])
+
+
+def tll_ranges(grid: TileGrid, camera: PinholeCamera, world_from_camera: np.ndarray,
+               frusta: list[LightFrustum], candidates: np.ndarray, near: float = 1e-3) -> tuple[np.ndarray, ...]:
+    """Depth range (tiles, M) z_start, z_end of the light frustum inside each tile's pyramid
+    (camera at its apex, z > ``near``), for the (tile, light) pairs in ``candidates`` (bool);
+    (inf, -inf) where they do not meet. The range is exact: the extreme depths of a convex
+    intersection lie on its vertices, which are the light frustum's corners inside the
+    pyramid, its edges crossing the pyramid's faces, the pyramid's edges crossing its faces, and
+    the pyramid's near corners (when the camera is inside the light frustum)."""
+    tiles, lights = candidates.shape
+    rays = grid.corner_rays(camera)  # (T, 4, 3), camera space
+    # the pyramid's 4 side planes through the camera: inward normals n with n.x >= 0
+    side = np.cross(rays, np.roll(rays, -1, axis=1))
+    centre_ray = rays.mean(axis=1, keepdims=True)
+    side *= np.sign(np.sum(side * centre_ray, axis=2, keepdims=True))
+    camera_from_world = np.linalg.inv(world_from_camera)
+    z_start = np.full((tiles, lights), np.inf)
+    z_end = np.full((tiles, lights), -np.inf)
+    for j, frustum in enumerate(frusta):
+        chosen = np.flatnonzero(candidates[:, j])
+        if len(chosen) == 0:
+            continue
+        if frustum.everywhere:
+            z_start[chosen, j], z_end[chosen, j] = 0.0, np.inf
+            continue
+        corners = frustum.corners() @ camera_from_world[:3, :3].T + camera_from_world[:3, 3]  # (8, 3)
+        planes = _frustum_planes(frustum)
+        planes_cam = np.concatenate([planes[:, :3] @ world_from_camera[:3, :3],
+                                     (planes[:, :3] @ world_from_camera[:3, 3] + planes[:, 3])[:, None]], axis=1)
+        sides = side[chosen]  # (C, 4, 3)
+        tile_planes = np.concatenate([np.concatenate([sides, np.zeros((len(chosen), 4, 1))], axis=2),
+                                      np.broadcast_to([0.0, 0.0, 1.0, -near], (len(chosen), 1, 4))], axis=1)
+        # candidates 1: the light frustum's corners
+        points = [np.broadcast_to(corners, (len(chosen), 8, 3))]
+        # candidates 2: its edges crossing the tile's planes
+        a, b = corners[FRUSTUM_EDGES[:, 0]], corners[FRUSTUM_EDGES[:, 1]]  # (12, 3)
+        da = np.einsum("cpk,ek->cpe", tile_planes[..., :3], a) + tile_planes[..., 3:4]
+        db = np.einsum("cpk,ek->cpe", tile_planes[..., :3], b) + tile_planes[..., 3:4]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.clip(da / (da - db), 0.0, 1.0)
+        points.append((a[None, None] + t[..., None] * (b - a)[None, None]).reshape(len(chosen), -1, 3))
+        # candidates 3: the pyramid's edges (corner rays from the camera) crossing its faces
+        dn = np.einsum("pk,cek->cep", planes_cam[:, :3], rays[chosen])  # (C, 4, 6)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.where(np.abs(dn) > 1e-12, -planes_cam[None, None, :, 3] / dn, -1.0)
+        s = np.where(s > 0, s, 0.0)
+        points.append((rays[chosen][:, :, None, :] * s[..., None]).reshape(len(chosen), -1, 3))
+        # candidates 4: the pyramid's corners on its near plane (a camera inside the light frustum)
+        points.append(rays[chosen] * near)
+        points = np.concatenate(points, axis=1)  # (C, K, 3)
+        tolerance = 1e-6 * (1.0 + np.abs(points).max())
+        inside_tile = np.all(np.einsum("cpk,cqk->cqp", tile_planes[..., :3], points) + tile_planes[:, None, :, 3]
+                             >= -tolerance, axis=2)
+        world = points @ world_from_camera[:3, :3].T + world_from_camera[:3, 3]
+        inside_light = np.all(world @ planes[:, :3].T + planes[:, 3] >= -tolerance, axis=2)
+        valid = inside_tile & inside_light
+        z = points[..., 2]
+        z_start[chosen, j] = np.where(valid, z, np.inf).min(axis=1)
+        z_end[chosen, j] = np.where(valid, z, -np.inf).max(axis=1)
+    return z_start, z_end
+
+
+def screen_bounds_mask(grid: TileGrid, camera: PinholeCamera, world_from_camera: np.ndarray,
+                       frusta: list[LightFrustum]) -> np.ndarray:
+    """(tiles, M): the tile lies within the screen bounding box (one tile of margin) of the light
+    frustum's projected corners; every tile where a corner is behind the camera."""
+    camera_from_world = np.linalg.inv(world_from_camera)
+    r, c = np.meshgrid(np.arange(grid.rows), np.arange(grid.columns), indexing="ij")
+    r, c = r.ravel(), c.ravel()
+    keep = np.ones((grid.rows * grid.columns, len(frusta)), bool)
+    for j, frustum in enumerate(frusta):
+        if frustum.everywhere:
+            continue
+        local = frustum.corners() @ camera_from_world[:3, :3].T + camera_from_world[:3, 3]
+        if np.any(local[:, 2] <= 1e-6):
+            continue
+        x = camera.fx * local[:, 0] / local[:, 2] + camera.cx
+        y = camera.fy * local[:, 1] / local[:, 2] + camera.cy
+        c0, c1 = np.floor((x.min() + 0.5) / grid.tile) - 1, np.floor((x.max() + 0.5) / grid.tile) + 1
+        r0, r1 = np.floor((y.min() + 0.5) / grid.tile) - 1, np.floor((y.max() + 0.5) / grid.tile) + 1
+        keep[:, j] = (c >= c0) & (c <= c1) & (r >= r0) & (r <= r1)
+    return keep
+
+
+def cull(strategy: Strategy, grid: TileGrid, camera: PinholeCamera, world_from_camera: np.ndarray,
+         positions: np.ndarray, normals: np.ndarray, frusta: list[LightFrustum]) -> LightLists:
+    """The per-tile light lists of ``strategy`` for VALs at ``positions`` with ``normals`` (M, 3)."""
+    count = len(positions)
+    shows = np.isfinite(grid.z_min).ravel()
+    if strategy == "none":
+        return LightLists.from_mask(np.repeat(shows[:, None], count, axis=1))
+    corners = tile_corners_world(grid, camera, world_from_camera)
+    if strategy == "tll":  # forward shading: the whole pyramid of each tile, depth from the lists
+        keep = screen_bounds_mask(grid, camera, world_from_camera, frusta) & shows[:, None]
+        z_start, z_end = tll_ranges(grid, camera, world_from_camera, frusta, keep)
+        keep = z_end >= z_start
+        return LightLists.from_mask(keep & shows[:, None], np.maximum(z_start, 0.0), z_end)
+    keep = hemisphere_mask(corners, positions, normals) & shows[:, None]
+    if strategy == "npc":
+        keep &= npc_mask(corners, frusta)
+    elif strategy != "hemisphere":
+        raise ValueError(f"unknown culling {strategy!r}: use {', '.join(STRATEGIES)}")
+    return LightLists.from_mask(keep)

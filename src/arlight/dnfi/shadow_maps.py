@@ -1,0 +1,162 @@
+"""Two shadow maps per virtual area light (thesis section 5.3, eq. 5.11, figure 5.11).
+
+Each VAL's light frustum is fitted to the virtual objects' boxes: a square perspective frustum
+from the VAL's position towards them, its near plane just in front of them and its far plane
+bounding the room. One map holds the reconstructed (real) geometry, one the virtual geometry;
+both are 128^2 depth maps (distance along the frustum's axis), in slices of 4 x 4 maps. Each
+frame updates one slice of each kind, round robin, lights that moved since their maps were made
+first. Real geometry between the light and the near plane is projected onto the near plane.
+
+Lookups give V (the point is lit in the real scene) and V-hat (not shadowed by virtual objects);
+outside a light's frustum V-hat is 1, as no virtual object is there to shadow it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from arlight.core import device_arrays
+from arlight.core.backend import mitsuba
+
+SLICE = 16  # maps per slice (4 x 4)
+
+
+@dataclass
+class LightFrustum:
+    """world_from_light: (4, 4), camera axes (x right, y down, z forward) at the VAL; tan_half:
+    tangent of the half field of view (square); near, far: metres along z. everywhere: the
+    light is inside the objects' box, so no frustum bounds its influence."""
+
+    world_from_light: np.ndarray
+    tan_half: float
+    near: float
+    far: float
+    everywhere: bool = False
+
+    @property
+    def light_from_world(self) -> np.ndarray:
+        m = np.eye(4)
+        m[:3, :3] = self.world_from_light[:3, :3].T
+        m[:3, 3] = -m[:3, :3] @ self.world_from_light[:3, 3]
+        return m
+
+    def to_npc(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Normalised projection coordinates (N, 3): x, y in [-1, 1] and z in [0, 1] inside the
+        frustum (z linear in depth); and the depth (N,) along the axis."""
+        local = np.asarray(points, np.float64) @ self.light_from_world[:3, :3].T + self.light_from_world[:3, 3]
+        z = local[:, 2]
+        safe = np.where(np.abs(z) > 1e-9, z, 1e-9)
+        npc = np.stack([local[:, 0] / (safe * self.tan_half), local[:, 1] / (safe * self.tan_half),
+                        (z - self.near) / (self.far - self.near)], axis=1)
+        return npc, z
+
+    def corners(self) -> np.ndarray:
+        """The frustum's 8 corners in world space (near face first)."""
+        local = np.array([[sx * d * self.tan_half, sy * d * self.tan_half, d] for d in (self.near, self.far)
+                          for sy in (-1, 1) for sx in (-1, 1)])
+        return local @ self.world_from_light[:3, :3].T + self.world_from_light[:3, 3]
+
+
+def fit_frustum(position: np.ndarray, boxes: np.ndarray, room_corners: np.ndarray, margin: float = 1.02) -> LightFrustum:
+    """The frustum from ``position`` (3,) around the corners of all objects' boxes ``(K, 8, 3)``,
+    far enough to contain ``room_corners`` (8, 3)."""
+    corners = np.asarray(boxes, np.float64).reshape(-1, 3)
+    position = np.asarray(position, np.float64)
+    low, high = corners.min(axis=0), corners.max(axis=0)
+    if np.all(position >= low) and np.all(position <= high):
+        return LightFrustum(np.eye(4), 1.0, 1e-3, 1.0, everywhere=True)
+    forward = corners.mean(axis=0) - position
+    forward /= np.linalg.norm(forward)
+    helper = np.array([0.0, 1.0, 0.0]) if abs(forward[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    right = np.cross(helper, forward)
+    right /= np.linalg.norm(right)
+    down = np.cross(forward, right)
+    pose = np.eye(4)
+    pose[:3, :3] = np.stack([right, down, forward], axis=1)
+    pose[:3, 3] = position
+    local = (corners - position) @ pose[:3, :3]
+    if np.any(local[:, 2] <= 1e-6):  # the boxes reach behind the light: no frustum bounds them
+        return LightFrustum(np.eye(4), 1.0, 1e-3, 1.0, everywhere=True)
+    tan_half = float(np.max(np.abs(local[:, :2]) / local[:, 2:3])) * margin
+    near = float(local[:, 2].min()) / margin
+    far = float(max(((np.asarray(room_corners) - position) @ forward).max(), local[:, 2].max())) * margin
+    return LightFrustum(pose, tan_half, near, far)
+
+
+def render_depth(frustum: LightFrustum, scene, resolution: int, clamp_near: bool) -> np.ndarray:
+    """Depth along the frustum's axis of the nearest surface of ``scene`` (Mitsuba) through each
+    texel centre: (R, R) float32, inf where nothing is hit; with ``clamp_near`` surfaces before
+    the near plane are put on it."""
+    mi = mitsuba()
+    centres = (np.arange(resolution) + 0.5) / resolution * 2.0 - 1.0
+    y, x = np.meshgrid(centres, centres, indexing="ij")
+    local = np.stack([x.ravel() * frustum.tan_half, y.ravel() * frustum.tan_half, np.ones(x.size)], axis=1)
+    directions = local @ frustum.world_from_light[:3, :3].T
+    lengths = np.linalg.norm(directions, axis=1)
+    origins = np.tile(frustum.world_from_light[:3, 3], (len(directions), 1))
+    hit = scene.ray_intersect_preliminary(mi.Ray3f(device_arrays.points(origins),
+                                                   device_arrays.vectors(directions / lengths[:, None])))
+    t = device_arrays.host(hit.t)
+    depth = np.where(np.asarray(hit.is_valid()), t / lengths, np.inf)
+    if clamp_near:
+        depth = np.maximum(depth, frustum.near)
+    return depth.reshape(resolution, resolution).astype(np.float32)
+
+
+class ShadowMaps:
+    """The 2 M maps of M VALs. resolution: texels per side; bias: relative depth tolerance."""
+
+    def __init__(self, real_scene, virtual_scene, boxes: np.ndarray, room_corners: np.ndarray,
+                 resolution: int = 128, bias: float = 0.02) -> None:
+        self.real_scene, self.virtual_scene = real_scene, virtual_scene
+        self.boxes, self.room_corners = np.asarray(boxes), np.asarray(room_corners)
+        self.resolution, self.bias = resolution, bias
+        self.frusta: list[LightFrustum] = []
+        self.real = np.zeros((0, resolution, resolution), np.float32)
+        self.virtual = np.zeros((0, resolution, resolution), np.float32)
+        self.made_at = np.zeros((0, 3))  # VAL positions the maps were made for
+        self._next_slice = 0
+
+    def _fit_all(self, positions: np.ndarray) -> None:
+        self.frusta = [fit_frustum(p, self.boxes, self.room_corners) for p in positions]
+
+    def update(self, positions: np.ndarray, slices_per_frame: int | None = 1) -> list[int]:
+        """Follow the model's VAL positions ``(M, 3)``: refit the frusta and re-render one slice
+        (or ``slices_per_frame``, None = all) of each kind; returns the lights updated."""
+        positions = np.asarray(positions, np.float64)
+        count = len(positions)
+        if count != len(self.made_at):
+            self.real = np.full((count, self.resolution, self.resolution), np.inf, np.float32)
+            self.virtual = np.full_like(self.real, np.inf)
+            self.made_at = np.full((count, 3), np.nan)
+        self._fit_all(positions)
+        moved = np.flatnonzero(~np.all(np.isclose(self.made_at, positions, atol=1e-4), axis=1))
+        slices = -(-count // SLICE)
+        todo = slices if slices_per_frame is None else min(slices_per_frame, slices)
+        chosen: list[int] = []
+        for _ in range(todo):
+            if len(moved):  # the slice of the first moved light, recently moved lights first
+                slice_index = int(moved[0] // SLICE)
+            else:
+                slice_index = self._next_slice % slices
+                self._next_slice += 1
+            lights = list(range(slice_index * SLICE, min((slice_index + 1) * SLICE, count)))
+            for j in lights:
+                f = self.frusta[j]
+                if not f.everywhere:
+                    self.real[j] = render_depth(f, self.real_scene, self.resolution, clamp_near=True)
+                    self.virtual[j] = render_depth(f, self.virtual_scene, self.resolution, clamp_near=False)
+                self.made_at[j] = positions[j]
+            chosen += lights
+            moved = np.setdiff1d(moved, lights)
+        return chosen
+
+    def frusta_table(self) -> np.ndarray:
+        """Per light: light_from_world's top three rows, tan_half, near, far, everywhere: (M, 16)."""
+        table = np.zeros((len(self.frusta), 16), np.float32)
+        for j, f in enumerate(self.frusta):
+            table[j, :12] = f.light_from_world[:3, :].ravel()
+            table[j, 12:] = (f.tan_half, f.near, f.far, float(f.everywhere))
+        return table

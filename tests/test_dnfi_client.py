@@ -1,0 +1,118 @@
+"""The DNFI client against independent references: PRT of an unoccluded vertex is the SH of the
+clamped cosine (Ramamoorthi and Hanrahan's A_l), shadow maps agree with ray casting, unshadowed
+shading is the light model's own irradiance, and light culling never changes the image."""
+
+import numpy as np
+import pytest
+import trimesh
+
+from arlight.core import device_arrays, sh
+from arlight.core.backend import mitsuba
+from arlight.core.mesh import TriangleMesh
+from arlight.core.pose import look_at
+from arlight.dnfi.client_renderer import ClientRenderer, ClientSettings
+from arlight.dnfi.light_model import LightModel
+from arlight.dnfi.prt import transfer_coefficients
+from arlight.world.builtin_scenes import builtin_scene
+from arlight.world.mobile_capture import pinhole_for
+
+
+def test_prt_of_a_convex_mesh_is_the_clamped_cosine():
+    sphere = TriangleMesh.from_trimesh(trimesh.creation.icosphere(2, 0.3))
+    transfer = transfer_coefficients(sphere, resolution=24)
+    expected = sh.COSINE_LOBE[[0, 1, 1, 1, 2, 2, 2, 2, 2]] * sh.basis(sphere.normals.astype(np.float64))
+    np.testing.assert_allclose(transfer, expected, atol=0.02 * np.pi)
+
+
+def test_prt_sees_occlusion():
+    """An upward vertex right beside a unit box receives much less than the full cosine lobe, the
+    same vertex 20 m away all of it."""
+    box = trimesh.creation.box(extents=(1.0, 1.0, 1.0))
+    near = trimesh.Trimesh([[0.55, -0.5, 0.0], [0.6, -0.5, 0.05], [0.6, -0.5, -0.05]], [[0, 2, 1]])
+    far = trimesh.Trimesh([[20.55, -0.5, 0.0], [20.6, -0.5, 0.05], [20.6, -0.5, -0.05]], [[0, 2, 1]])
+    merged = trimesh.util.concatenate([box, near, far])
+    mesh = TriangleMesh(np.asarray(merged.vertices, np.float32), np.asarray(merged.faces, np.int32),
+                        np.tile([0.0, 1.0, 0.0], (len(merged.vertices), 1)).astype(np.float32))
+    dc = transfer_coefficients(mesh, resolution=16)[:, 0]
+    full = sh.COSINE_LOBE[0] * sh.basis(np.array([[0.0, 1.0, 0.0]]))[0, 0]
+    beside, away = dc[8:11], dc[11:14]
+    assert np.all(beside < 0.8 * full) and np.all(np.abs(away - full) < 0.02 * full)
+
+
+def synthetic_model(count: int = 24, seed: int = 0) -> LightModel:
+    """VALs on the Cornell room's ceiling and walls, facing into it, random intensities."""
+    rng = np.random.default_rng(seed)
+    positions, normals = [], []
+    for _ in range(count):
+        if rng.uniform() < 0.5:
+            positions.append([rng.uniform(0.3, 2.7), 2.49, rng.uniform(0.3, 2.7)])
+            normals.append([0.0, -1.0, 0.0])
+        else:
+            positions.append([0.01, rng.uniform(0.3, 2.2), rng.uniform(0.3, 2.7)])
+            normals.append([1.0, 0.0, 0.0])
+    return LightModel(np.array(positions), np.array(normals), rng.uniform(0.5, 2.0, (count, 3)),
+                      rng.uniform(0.01, 0.05, count), sh=rng.uniform(0.0, 0.3, (1, 9, 3)))
+
+
+@pytest.fixture(scope="module")
+def client():
+    scene, base_dir = builtin_scene("cornell")
+    camera = pinhole_for(96, 54, 60.0)
+    renderer = ClientRenderer(scene, base_dir, camera, ClientSettings(tile=8, slices_per_frame=None,
+                                                                       background_spp=2, shadow_resolution=64))
+    obj = scene.virtual_objects[0]
+    pose = look_at(np.array([2.2, 0.9, 2.1]), np.array(obj.position) + [0, 0.2, 0])
+    return renderer, pose
+
+
+def test_culling_never_changes_the_image(client):
+    renderer, pose = client
+    model = synthetic_model()
+    gbuffer, background = renderer.prepare(model, pose)
+    assert 0.02 < gbuffer.coverage < 0.9
+    images, evaluated = {}, {}
+    for strategy in ("none", "hemisphere", "npc", "tll"):
+        shaded = renderer.light(gbuffer, background, model, pose, strategy)
+        images[strategy], evaluated[strategy] = shaded.radiance, shaded.evaluated
+    for strategy in ("hemisphere", "npc", "tll"):
+        assert np.abs(images[strategy] - images["none"]).max() <= 1e-5, strategy
+    assert evaluated["npc"] < evaluated["hemisphere"] <= evaluated["none"]
+    assert evaluated["tll"] < evaluated["hemisphere"]
+    assert np.abs(images["none"] - background).max() > 0.01  # the object and its shadows are there
+
+
+def test_shadow_maps_agree_with_ray_casting(client):
+    renderer, pose = client
+    model = synthetic_model(8, seed=3)
+    gbuffer, _ = renderer.prepare(model, pose)
+    maps = renderer.maps
+    mi = mitsuba()
+    points = gbuffer.position[np.isfinite(gbuffer.depth) & ~gbuffer.virtual].reshape(-1, 3)[::7]
+    agree = []
+    for j in range(model.count):
+        frustum = maps.frusta[j]
+        npc, depth = frustum.to_npc(points)
+        inside = np.all(np.abs(npc[:, :2]) <= 1, axis=1) & (depth > 0)
+        texel = np.clip(((npc[:, :2] + 1) / 2 * maps.resolution).astype(int), 0, maps.resolution - 1)
+        by_map = depth <= maps.virtual[j][texel[:, 1], texel[:, 0]] * (1 + maps.bias)
+        towards = model.positions[j] - points
+        distance = np.linalg.norm(towards, axis=1)
+        rays = mi.Ray3f(device_arrays.points(points), device_arrays.vectors(towards / distance[:, None]))
+        rays.maxt = mi.Float(distance.astype(np.float32))
+        by_rays = ~np.asarray(maps.virtual_scene.ray_test(rays))
+        agree.append(np.mean(by_map[inside] == by_rays[inside]) if inside.any() else 1.0)
+    assert np.mean(agree) > 0.97
+
+
+def test_unshadowed_shading_is_the_light_models_irradiance(client):
+    renderer, pose = client
+    model = synthetic_model(12, seed=5)
+    gbuffer, background = renderer.prepare(model, pose)
+    renderer.maps.real[:] = np.inf  # nothing casts shadows
+    renderer.maps.virtual[:] = np.inf
+    shaded = renderer.light(gbuffer, background, model, pose, "none").radiance
+    virtual = gbuffer.virtual
+    points, normals = gbuffer.position[virtual], gbuffer.normal[virtual]
+    expected = gbuffer.indirect[virtual] + gbuffer.reflectance[virtual] / np.pi * model.irradiance(points, normals)
+    np.testing.assert_allclose(shaded[virtual], expected, rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(shaded[~virtual], background[~virtual], atol=1e-6)
