@@ -133,6 +133,18 @@ def test_dnfi_extract_command(tmp_path, monkeypatch):
 
     models = list(read_stream(tmp_path / "dnfi" / "models.arlm"))
     assert len(models) == 2 and models[0].count <= 4 and models[0].sh.shape == (1, 9, 3)
+    rendered = tmp_path / "client"
+    result = runner.invoke(app, ["dnfi", "render", str(tmp_path / "dnfi" / "models.arlm"), "--scene", "cornell",
+                                 "--resolution", "64x36", "--frames", "2", "--tile", "8", "--out", str(rendered)])
+    assert result.exit_code == 0, result.output
+    assert (rendered / "frames" / "000001.png").is_file() and (rendered / "frames" / "000000.exr").is_file()
+    import json
+
+    timing = json.loads((rendered / "timing.json").read_text())
+    assert timing["frames"][0]["coverage"] < timing["frames"][1]["coverage"]  # the camera approaches
+    bad = runner.invoke(app, ["dnfi", "render", str(tmp_path / "dnfi" / "models.arlm"), "--culling", "nope",
+                              "--out", str(rendered)])
+    assert bad.exit_code != 0 and "nope" in bad.output
     bad = runner.invoke(app, ["dnfi", "extract", str(tmp_path), "--out", str(tmp_path / "x")])
     assert bad.exit_code == 1 and "not a TOML scene file" in bad.output
 

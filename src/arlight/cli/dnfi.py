@@ -1,18 +1,27 @@
-"""``arlight dnfi ...``: the distributed near-field illumination server (and, later, client)."""
+"""``arlight dnfi ...``: the distributed near-field illumination server and client."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
+import numpy as np
 import typer
 from rich.console import Console
 
 from arlight.cli.progress import progress_bar
 from arlight.cli.rig_source import Dynamic, rig_from_source
-from arlight.dnfi.extraction import STREAM, extract
+from arlight.core.colour import linear_to_srgb, luminance
+from arlight.core.image_io import write_image
+from arlight.dnfi.camera_animation import approach_poses
+from arlight.dnfi.client_renderer import CLIENT_STEPS, ClientRenderer, ClientSettings
+from arlight.dnfi.extraction import STREAM, extract, read_stream
+from arlight.dnfi.light_culling import STRATEGIES
 from arlight.dnfi.recording import RecordingError
 from arlight.dnfi.server import ServerSettings
 from arlight.dnfi.vals import ValSettings
+from arlight.world.builtin_scenes import open_scene
+from arlight.world.mobile_capture import pinhole_for
 from arlight.world.scene import SceneError
 
 app = typer.Typer(no_args_is_help=True, help="Distributed near-field illumination.")
@@ -43,3 +52,68 @@ def extract_command(
     console.print(server.timer.table("server (thesis table 5.1)"))
     console.print(f"{len(models)} light models, {models[-1].count} VALs, {len(models[-1].sh)} SH sets; "
                   f"wrote {out / STREAM}")
+
+
+def camera_path(path: Path | None, renderer: ClientRenderer, scene, frames: int) -> np.ndarray:
+    """Poses (K, 4, 4) from a JSON file (a list of 4x4 world_from_camera matrices, OpenCV axes)
+    or, without one, the approach of thesis figure 6.9 from the scene's viewpoint."""
+    if path is not None:
+        try:
+            poses = np.asarray(json.loads(Path(path).read_text()), np.float64)
+        except (OSError, ValueError) as error:
+            raise ValueError(f"{path}: cannot read a camera path ({error})") from error
+        if poses.ndim != 3 or poses.shape[1:] != (4, 4):
+            raise ValueError(f"{path}: a camera path is a list of 4x4 matrices, got shape {poses.shape}")
+        return poses
+    target = np.mean([o.box_corners().mean(axis=0) for o in renderer.objects], axis=0)
+    return approach_poses(np.asarray(scene.view.position), target, renderer.coverage, frames)
+
+
+@app.command("render")
+def render_command(
+    model: Path = typer.Argument(..., help="A LightModel stream (models.arlm from `arlight dnfi extract`)."),
+    scene: str = typer.Option("cornell", help="The scene the model was extracted from (built-in name or TOML)."),
+    camera_path_file: Path = typer.Option(None, "--camera-path", help="JSON list of 4x4 camera poses."),
+    frames: int = typer.Option(8, min=1, help="Frames of the default approach animation."),
+    culling: str = typer.Option("npc", help=f"Light culling: {', '.join(STRATEGIES)}."),
+    resolution: str = typer.Option("960x540", help="Client image WIDTHxHEIGHT."),
+    tile: int = typer.Option(16, min=8, max=32, help="Tile size in pixels."),
+    out: Path = typer.Option(..., "--out", help="Output folder (frames/, timing.json)."),
+) -> None:
+    """Render a client's augmented frames from a LightModel stream."""
+    from arlight.cli.options import resolution as parse_resolution
+
+    console = Console()
+    try:
+        if culling not in STRATEGIES:
+            raise typer.BadParameter(f"{culling!r}: use {', '.join(STRATEGIES)}", param_hint="--culling")
+        models = list(read_stream(model))
+        if not models:
+            raise ValueError(f"{model}: holds no light model")
+        world, base_dir = open_scene(scene)
+        width, height = parse_resolution(resolution)
+        camera = pinhole_for(width, height, world.view.fov_y_deg)
+        renderer = ClientRenderer(world, base_dir, camera, ClientSettings(culling=culling, tile=tile))
+        poses = camera_path(camera_path_file, renderer, world, frames)
+        report = []
+        with progress_bar(console, f"rendering ({culling} culling)", len(poses)) as advance:
+            for index, pose in enumerate(poses):
+                light_model = models[min(index, len(models) - 1)]
+                frame = renderer.render(light_model, pose)
+                exposure = 0.18 / max(float(luminance(frame.background).mean()), 1e-6)
+                write_image(out / "frames" / f"{index:06d}.exr", frame.shaded.radiance)
+                write_image(out / "frames" / f"{index:06d}.png",
+                            linear_to_srgb(np.clip(frame.shaded.radiance * exposure, 0.0, 1.0)))
+                report.append({"frame": index, "coverage": frame.gbuffer.coverage,
+                               "evaluated": frame.shaded.evaluated, "visibility_tests": frame.shaded.visibility_tests})
+                advance()
+    except (ValueError, OSError, SceneError) as error:
+        console.print(f"[red]error:[/red] {error}")
+        raise typer.Exit(1) from error
+    medians = renderer.timer.medians_ms()
+    (out / "timing.json").write_text(json.dumps({
+        "steps_ms": {k: medians[k] for k in CLIENT_STEPS}, "frame_ms": sum(medians[k] for k in CLIENT_STEPS),
+        "culling": culling, "tile": tile, "resolution": [width, height], "lights": models[-1].count,
+        "frames": report}, indent=1))
+    console.print(renderer.timer.table(f"client, {culling} culling"))
+    console.print(f"wrote {len(poses)} frames to {out / 'frames'} and {out / 'timing.json'}")

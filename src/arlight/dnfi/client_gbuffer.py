@@ -1,9 +1,10 @@
 """The client's G-buffer (thesis figure 5.10): depth, normal, reflectance, indirect radiance and
 the real/virtual flag of the reconstructed and the virtual geometry seen by the client camera.
 
-The reconstructed scene's part comes from the world's Mitsuba scene (known geometry and its
-diffuse reflectance); virtual objects are ray cast (Mitsuba), and their indirect radiance is
-PRT (eq. 5.6) interpolated from the vertices with the hit's barycentric coordinates.
+One Mitsuba ray cast per pixel into the world's scene with the virtual objects in it (known
+geometry and its diffuse reflectance stand for the reconstruction); the virtual objects'
+indirect radiance is PRT (eq. 5.6) interpolated from the vertices with the hit's barycentric
+coordinates.
 """
 
 from __future__ import annotations
@@ -14,11 +15,8 @@ import numpy as np
 
 from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
-from arlight.core.cameras import PinholeCamera, camera_rays, pixel_grid
 from arlight.core.mesh import TriangleMesh
-from arlight.core.pose import invert
 from arlight.dnfi.prt import indirect_radiance, transfer_coefficients
-from arlight.world.renderer import GBuffer
 
 
 @dataclass
@@ -65,38 +63,42 @@ def virtual_scene(objects: list[ClientObject]):
                                              for k, o in enumerate(objects)}})
 
 
-def client_gbuffer(camera: PinholeCamera, world_from_camera: np.ndarray, real: GBuffer, objects: list[ClientObject],
-                   scenes: list, radiance_sh: np.ndarray) -> ClientGBuffer:
-    """Combine the real G-buffer ``real`` (same camera and pose) with the virtual objects, each in
-    its own Mitsuba scene ``scenes[k]`` with the light model's radiance SH ``radiance_sh[k]``."""
+def client_gbuffer(world_from_camera: np.ndarray, camera_directions: np.ndarray, shape: tuple[int, int], scene,
+                   virtual_shapes: list, objects: list[ClientObject], radiance_sh: np.ndarray) -> ClientGBuffer:
+    """One ray cast per pixel into ``scene`` (the world's real and virtual shapes, Mitsuba), the
+    virtual ones being ``virtual_shapes[k]`` for ``objects[k]`` with the light model's radiance
+    SH ``radiance_sh[k]``. camera_directions: (H W, 3) unit rays in camera space (row-major);
+    shape: (H, W)."""
     mi = mitsuba()
-    h, w = camera.height, camera.width
-    origins, directions, valid = camera_rays(camera, world_from_camera, pixel_grid(w, h))
-    forward = invert(world_from_camera)[2, :3]
-    depth = np.where(real.hit, real.depth, np.inf).ravel().astype(np.float64)
-    position = real.position.reshape(-1, 3).astype(np.float64)
-    normal = real.normal.reshape(-1, 3).astype(np.float64)
-    reflectance = real.albedo.reshape(-1, 3).astype(np.float64)
-    indirect = np.zeros((h * w, 3))
-    virtual = np.zeros(h * w, bool)
-    rays = mi.Ray3f(device_arrays.points(origins), device_arrays.vectors(directions))
-    for k, (obj, scene) in enumerate(zip(objects, scenes)):
-        hit = scene.ray_intersect_preliminary(rays)
-        si = hit.compute_surface_interaction(rays)
-        found = np.asarray(hit.is_valid()) & valid
-        p = device_arrays.host(si.p)
-        z = (p - world_from_camera[:3, 3]) @ forward
-        nearer = found & (z < depth)
-        barycentric = np.stack([np.asarray(hit.prim_uv.x), np.asarray(hit.prim_uv.y)], axis=1)
-        faces = obj.mesh.faces[np.asarray(hit.prim_index)[nearer]]
-        weights = np.column_stack([1.0 - barycentric[nearer].sum(axis=1), barycentric[nearer]])
+    import drjit as dr
+
+    directions = camera_directions @ world_from_camera[:3, :3].T
+    origin = world_from_camera[:3, 3]
+    rays = mi.Ray3f(mi.Point3f(*[float(v) for v in origin]), device_arrays.vectors(directions))
+    hit = scene.ray_intersect_preliminary(rays)
+    si = hit.compute_surface_interaction(rays)
+    albedo = si.bsdf().eval_diffuse_reflectance(si)
+    mine_k = [hit.shape == mi.ShapePtr(mesh_shape) for mesh_shape in virtual_shapes]
+    valid = si.is_valid()
+    # evaluated together: read one by one, each would trace all rays again
+    dr.eval(hit.t, hit.prim_index, hit.prim_uv, si.p, si.sh_frame.n, albedo, valid, *mine_k)
+    found = np.asarray(valid)
+    depth = np.where(found, device_arrays.host(hit.t) * camera_directions[:, 2], np.inf)
+    position, normal = device_arrays.host(si.p), device_arrays.host(si.sh_frame.n)
+    reflectance = device_arrays.host(albedo)
+    indirect = np.zeros_like(position)
+    virtual = np.zeros(len(depth), bool)
+    prim_index = np.asarray(hit.prim_index)
+    barycentric = np.stack([np.asarray(hit.prim_uv.x), np.asarray(hit.prim_uv.y)], axis=1)
+    for k, obj in enumerate(objects):
+        mine = found & np.asarray(mine_k[k])
+        faces = obj.mesh.faces[prim_index[mine]]
+        weights = np.column_stack([1.0 - barycentric[mine].sum(axis=1), barycentric[mine]])
         vertex_light = indirect_radiance(obj.transfer, obj.albedo, radiance_sh[k])
-        indirect[nearer] = np.einsum("nk,nkc->nc", weights, vertex_light[faces])
-        depth[nearer], position[nearer] = z[nearer], p[nearer]
-        normal[nearer] = device_arrays.host(si.sh_frame.n)[nearer]
-        reflectance[nearer] = obj.albedo
-        virtual[nearer] = True
+        indirect[mine] = np.einsum("nk,nkc->nc", weights, vertex_light[faces])
+        reflectance[mine] = obj.albedo
+        virtual |= mine
     normal = np.where(np.sum(normal * directions, axis=1, keepdims=True) > 0, -normal, normal)
-    shape = (h, w)
-    return ClientGBuffer(depth.reshape(shape), virtual.reshape(shape), position.reshape(*shape, 3),
-                         normal.reshape(*shape, 3), reflectance.reshape(*shape, 3), indirect.reshape(*shape, 3))
+    h, w = shape
+    return ClientGBuffer(depth.reshape(h, w), virtual.reshape(h, w), position.reshape(h, w, 3),
+                         normal.reshape(h, w, 3), reflectance.reshape(h, w, 3), indirect.reshape(h, w, 3))

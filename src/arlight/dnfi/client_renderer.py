@@ -11,7 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from arlight.core.cameras import PinholeCamera
+from arlight.core import device_arrays
+from arlight.core.backend import mitsuba
+from arlight.core.cameras import PinholeCamera, camera_rays, pixel_grid
 from arlight.core.timing import StepTimer
 from arlight.dnfi.client_gbuffer import ClientGBuffer, ClientObject, client_gbuffer, virtual_scene
 from arlight.dnfi.client_shading import ShadedFrame, shade
@@ -63,11 +65,27 @@ class ClientRenderer:
         if not self.objects:
             raise ValueError(f"scene {scene.name!r} has no virtual objects to render")
         self._scenes = [virtual_scene([o]) for o in self.objects]
+        self._scene = self.world.mitsuba_scene("real+virtual")
+        by_id = {shape.id(): shape for shape in self._scene.shapes()}
+        self._virtual_shapes = [by_id[o.name] for o in scene.virtual_objects]
+        _, self._directions, _ = camera_rays(camera, np.eye(4), pixel_grid(camera.width, camera.height))
         low, high = np.asarray(scene.room_min), np.asarray(scene.room_max)
         room = np.array([[x, y, z] for x in (low[0], high[0]) for y in (low[1], high[1]) for z in (low[2], high[2])])
         self.maps = ShadowMaps(self.world.mitsuba_scene("real"), virtual_scene(self.objects),
                                np.stack([o.box_corners() for o in self.objects]), room, settings.shadow_resolution)
         self.timer = StepTimer()
+
+    def coverage(self, world_from_camera: np.ndarray, size: tuple[int, int] = (96, 54)) -> float:
+        """Share of the screen the virtual objects cover from a pose (ray cast at a small size,
+        real occluders ignored)."""
+        mi = mitsuba()
+        small = self.camera.scaled(*size)
+        origins, directions, valid = camera_rays(small, world_from_camera, pixel_grid(small.width, small.height))
+        rays = mi.Ray3f(device_arrays.points(origins), device_arrays.vectors(directions))
+        covered = np.zeros(len(origins), bool)
+        for scene in self._scenes:
+            covered |= np.asarray(scene.ray_test(rays)) & valid
+        return float(covered.mean())
 
     def background(self, world_from_camera: np.ndarray) -> np.ndarray:
         """The camera's image of the room without the objects (path traced, cached)."""
@@ -80,8 +98,8 @@ class ClientRenderer:
             raise ValueError(f"the light model has SH for {len(model.sh)} objects, the scene has {len(self.objects)}")
         background = self.background(world_from_camera)
         with self.timer.step("gbuffer"):
-            real = self.world.gbuffer(self.camera, world_from_camera, "real")
-            gbuffer = client_gbuffer(self.camera, world_from_camera, real, self.objects, self._scenes, model.sh)
+            gbuffer = client_gbuffer(world_from_camera, self._directions, (self.camera.height, self.camera.width),
+                                     self._scene, self._virtual_shapes, self.objects, model.sh)
         with self.timer.step("shadow_maps"):
             self.maps.update(model.positions, self.settings.slices_per_frame)
         return gbuffer, background

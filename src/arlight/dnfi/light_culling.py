@@ -28,6 +28,8 @@ from typing import Literal
 
 import numpy as np
 
+from arlight.core import device_arrays
+from arlight.core.backend import mitsuba
 from arlight.core.cameras import PinholeCamera
 from arlight.dnfi.shadow_maps import LightFrustum
 
@@ -110,40 +112,57 @@ def tile_corners_world(grid: TileGrid, camera: PinholeCamera, world_from_camera:
     return local @ world_from_camera[:3, :3].T + world_from_camera[:3, 3]
 
 
-def hemisphere_mask(corners: np.ndarray, positions: np.ndarray, normals: np.ndarray) -> np.ndarray:
-    """(tiles, M): some corner of the tile frustum is in front of the VAL's plane."""
-    offsets = corners[:, None, :, :] - positions[None, :, None, :]
-    return np.any(np.einsum("tmkc,mc->tmk", offsets, normals) > 0, axis=2)
+def pair_tests(corners: np.ndarray, positions: np.ndarray, normals: np.ndarray,
+               frusta: list[LightFrustum]) -> tuple[np.ndarray, np.ndarray]:
+    """The hemisphere and the NPC test of every (tile, light) pair in one Dr.Jit kernel, one lane
+    per pair: (tiles, M) bool each (see the module docstring).
 
+    Hemisphere: some corner of the tile frustum lies in front of the VAL's plane. NPC: the tile's
+    centre segment, in the light's normalised projection coordinates, meets the unit box grown by
+    the largest distance of a projected corner from that segment (a corner behind the light keeps
+    the pair: the projection breaks down there)."""
+    mi = mitsuba()
+    import drjit as dr
 
-def npc_mask(corners: np.ndarray, frusta: list[LightFrustum]) -> np.ndarray:
-    """(tiles, M): the tile frustum may meet the light frustum (see the module docstring)."""
-    tiles = len(corners)
-    keep = np.ones((tiles, len(frusta)), bool)
-    flat = corners.reshape(-1, 3)
-    for j, frustum in enumerate(frusta):
-        if frustum.everywhere:
-            continue
-        npc, depth = frustum.to_npc(flat)
-        npc, depth = npc.reshape(tiles, 8, 3), depth.reshape(tiles, 8)
-        start, end = npc[:, :4].mean(axis=1), npc[:, 4:].mean(axis=1)  # the centre ray's ends
-        # the largest distance of a corner from the segment bounds the tile's cross-section
-        direction = end - start
-        length2 = np.maximum(np.sum(direction * direction, axis=1), 1e-18)
-        along = np.clip(np.einsum("tkc,tc->tk", npc - start[:, None], direction) / length2[:, None], 0, 1)
-        closest = start[:, None] + along[..., None] * direction[:, None]
-        offset = np.sqrt(np.max(np.sum((npc - closest) ** 2, axis=2), axis=1))
-        low = np.array([-1.0, -1.0, 0.0])[None] - offset[:, None]
-        high = np.array([1.0, 1.0, 1.0])[None] + offset[:, None]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            inv = 1.0 / np.where(np.abs(direction) > 1e-12, direction, 1e-12)
-        t0, t1 = (low - start) * inv, (high - start) * inv
-        enter = np.max(np.minimum(t0, t1), axis=1)
-        leave = np.min(np.maximum(t0, t1), axis=1)
-        meets = (enter <= leave) & (leave >= 0) & (enter <= 1)
-        behind = np.any(depth <= 1e-6, axis=1)  # a corner behind the light: projection breaks down
-        keep[:, j] = meets | behind
-    return keep
+    tiles, count = len(corners), len(positions)
+    table = np.zeros((count, 16))
+    for j, f in enumerate(frusta):
+        table[j, :12] = f.light_from_world[:3].ravel()
+        table[j, 12:] = (f.tan_half, f.near, f.far, float(f.everywhere))
+    corner_data = device_arrays.floats(np.asarray(corners, np.float64).ravel())
+    light_data = device_arrays.floats(np.concatenate([positions, normals, table], axis=1).ravel())
+    lane = dr.arange(mi.UInt32, tiles * count)
+    tile, j = lane // count, lane % count
+    light = [dr.gather(mi.Float, light_data, j * 22 + k) for k in range(22)]
+    p, n, row = light[0:3], light[3:6], light[6:22]
+    front = mi.Bool(False)
+    behind = mi.Bool(False)
+    projected = []
+    for k in range(8):
+        c = [dr.gather(mi.Float, corner_data, (tile * 8 + k) * 3 + a) for a in range(3)]
+        front |= sum((c[a] - p[a]) * n[a] for a in range(3)) > 0
+        local = [row[4 * r] * c[0] + row[4 * r + 1] * c[1] + row[4 * r + 2] * c[2] + row[4 * r + 3] for r in range(3)]
+        behind |= local[2] <= 1e-6
+        z = dr.select(dr.abs(local[2]) > 1e-9, local[2], 1e-9)
+        projected.append([local[0] / (z * row[12]), local[1] / (z * row[12]), (local[2] - row[13]) / (row[14] - row[13])])
+    start = [sum(projected[k][a] for k in range(4)) * 0.25 for a in range(3)]
+    end = [sum(projected[k][a] for k in range(4, 8)) * 0.25 for a in range(3)]
+    direction = [end[a] - start[a] for a in range(3)]
+    length2 = dr.maximum(sum(d * d for d in direction), 1e-18)
+    offset2 = mi.Float(0.0)
+    for q in projected:
+        along = dr.clip(sum((q[a] - start[a]) * direction[a] for a in range(3)) / length2, 0.0, 1.0)
+        offset2 = dr.maximum(offset2, sum((q[a] - start[a] - along * direction[a]) ** 2 for a in range(3)))
+    offset = dr.sqrt(offset2)
+    enter, leave = mi.Float(-np.inf), mi.Float(np.inf)
+    for a, (low, high) in enumerate(((-1.0, 1.0), (-1.0, 1.0), (0.0, 1.0))):
+        inverse = dr.rcp(dr.select(dr.abs(direction[a]) > 1e-12, direction[a], 1e-12))
+        t0, t1 = (low - offset - start[a]) * inverse, (high + offset - start[a]) * inverse
+        enter, leave = dr.maximum(enter, dr.minimum(t0, t1)), dr.minimum(leave, dr.maximum(t0, t1))
+    meets = (enter <= leave) & (leave >= 0) & (enter <= 1)
+    npc = meets | behind | (row[15] > 0.5)
+    dr.eval(front, npc)
+    return np.asarray(front).reshape(tiles, count), np.asarray(npc).reshape(tiles, count)
 
 
 def _frustum_planes(frustum: LightFrustum) -> np.ndarray:
@@ -261,9 +280,10 @@ def cull(strategy: Strategy, grid: TileGrid, camera: PinholeCamera, world_from_c
         z_start, z_end = tll_ranges(grid, camera, world_from_camera, frusta, keep)
         keep = z_end >= z_start
         return LightLists.from_mask(keep & shows[:, None], np.maximum(z_start, 0.0), z_end)
-    keep = hemisphere_mask(corners, positions, normals) & shows[:, None]
-    if strategy == "npc":
-        keep &= npc_mask(corners, frusta)
-    elif strategy != "hemisphere":
+    if strategy not in ("hemisphere", "npc"):
         raise ValueError(f"unknown culling {strategy!r}: use {', '.join(STRATEGIES)}")
+    front, npc = pair_tests(corners, positions, normals, frusta)
+    keep = front & shows[:, None]
+    if strategy == "npc":
+        keep &= npc
     return LightLists.from_mask(keep)

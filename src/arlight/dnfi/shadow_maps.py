@@ -85,24 +85,28 @@ def fit_frustum(position: np.ndarray, boxes: np.ndarray, room_corners: np.ndarra
     return LightFrustum(pose, tan_half, near, far)
 
 
-def render_depth(frustum: LightFrustum, scene, resolution: int, clamp_near: bool) -> np.ndarray:
-    """Depth along the frustum's axis of the nearest surface of ``scene`` (Mitsuba) through each
-    texel centre: (R, R) float32, inf where nothing is hit; with ``clamp_near`` surfaces before
-    the near plane are put on it."""
+def render_depths(frusta: list[LightFrustum], scene, resolution: int, clamp_near: bool) -> np.ndarray:
+    """Depth along each frustum's axis of the nearest surface of ``scene`` (Mitsuba) through each
+    texel centre, all frusta in one ray cast: (K, R, R) float32, inf where nothing is hit; with
+    ``clamp_near`` surfaces before the near plane are put on it."""
     mi = mitsuba()
+    import drjit as dr
+
     centres = (np.arange(resolution) + 0.5) / resolution * 2.0 - 1.0
     y, x = np.meshgrid(centres, centres, indexing="ij")
-    local = np.stack([x.ravel() * frustum.tan_half, y.ravel() * frustum.tan_half, np.ones(x.size)], axis=1)
-    directions = local @ frustum.world_from_light[:3, :3].T
+    grid = np.stack([x.ravel(), y.ravel(), np.ones(x.size)], axis=1)
+    directions = np.concatenate([(grid * [f.tan_half, f.tan_half, 1.0]) @ f.world_from_light[:3, :3].T
+                                 for f in frusta])
     lengths = np.linalg.norm(directions, axis=1)
-    origins = np.tile(frustum.world_from_light[:3, 3], (len(directions), 1))
+    origins = np.repeat(np.stack([f.world_from_light[:3, 3] for f in frusta]), len(grid), axis=0)
     hit = scene.ray_intersect_preliminary(mi.Ray3f(device_arrays.points(origins),
                                                    device_arrays.vectors(directions / lengths[:, None])))
-    t = device_arrays.host(hit.t)
-    depth = np.where(np.asarray(hit.is_valid()), t / lengths, np.inf)
+    valid = hit.is_valid()
+    dr.eval(hit.t, valid)  # together: read one by one, each would trace the rays again
+    depth = np.where(np.asarray(valid), device_arrays.host(hit.t) / lengths, np.inf).reshape(len(frusta), -1)
     if clamp_near:
-        depth = np.maximum(depth, frustum.near)
-    return depth.reshape(resolution, resolution).astype(np.float32)
+        depth = np.maximum(depth, np.array([f.near for f in frusta])[:, None])
+    return depth.reshape(len(frusta), resolution, resolution).astype(np.float32)
 
 
 class ShadowMaps:
@@ -143,12 +147,12 @@ class ShadowMaps:
                 slice_index = self._next_slice % slices
                 self._next_slice += 1
             lights = list(range(slice_index * SLICE, min((slice_index + 1) * SLICE, count)))
-            for j in lights:
-                f = self.frusta[j]
-                if not f.everywhere:
-                    self.real[j] = render_depth(f, self.real_scene, self.resolution, clamp_near=True)
-                    self.virtual[j] = render_depth(f, self.virtual_scene, self.resolution, clamp_near=False)
-                self.made_at[j] = positions[j]
+            bounded = [j for j in lights if not self.frusta[j].everywhere]
+            if bounded:
+                frusta = [self.frusta[j] for j in bounded]
+                self.real[bounded] = render_depths(frusta, self.real_scene, self.resolution, clamp_near=True)
+                self.virtual[bounded] = render_depths(frusta, self.virtual_scene, self.resolution, clamp_near=False)
+            self.made_at[lights] = positions[lights]
             chosen += lights
             moved = np.setdiff1d(moved, lights)
         return chosen

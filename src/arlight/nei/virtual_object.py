@@ -85,10 +85,14 @@ class VirtualObject:
         """Cast a ray through every pixel (offset by ``jitter`` pixels) at the object; it shows where
         it is nearer than the real surface's z-depth ``real_depth`` (H, W) metres (0 = nothing known)."""
         mi = mitsuba()
+        import drjit as dr
+
         pixels = pixel_grid(camera.width, camera.height) + np.asarray(jitter, np.float64)
         origins, directions, valid = camera_rays(camera, world_from_camera, pixels)
         si = self._scene.ray_intersect(mi.Ray3f(device_arrays.points(origins), device_arrays.vectors(directions)))
-        hit = np.asarray(si.is_valid()) & valid
+        found = si.is_valid()
+        dr.eval(found, si.p, si.sh_frame.n)  # together: read one by one, each would trace the rays again
+        hit = np.asarray(found) & valid
         position = device_arrays.host(si.p)
         forward = invert(world_from_camera)[2, :3]
         z = (position - world_from_camera[:3, 3]) @ forward

@@ -193,13 +193,18 @@ class RealityRenderer:
                 overrides: dict[str, LightOverride] | None = None) -> GBuffer:
         """Primary hits at pixel centres: position, shading normal, albedo, z-depth, glossiness."""
         mi = mitsuba()
+        import drjit as dr
+
         scene = self.mitsuba_scene(content, overrides)
         origins, directions, valid = camera_rays(camera, world_from_camera, pixel_grid(camera.width, camera.height))
         si = scene.ray_intersect(_mi_rays(mi, origins, directions))
-        hit = np.asarray(si.is_valid()) & valid
         bsdf = si.bsdf()
-        albedo = _to_numpy(bsdf.eval_diffuse_reflectance(si))
-        glossy = np.asarray(mi.has_flag(bsdf.flags(), mi.BSDFFlags.Glossy)) & hit
+        found, reflectance = si.is_valid(), bsdf.eval_diffuse_reflectance(si)
+        has_gloss = mi.has_flag(bsdf.flags(), mi.BSDFFlags.Glossy)
+        dr.eval(found, reflectance, has_gloss, si.p, si.sh_frame.n)  # together: else each traces the rays again
+        hit = np.asarray(found) & valid
+        albedo = _to_numpy(reflectance)
+        glossy = np.asarray(has_gloss) & hit
         position = _to_numpy(si.p)
         normal = _to_numpy(si.sh_frame.n)
         in_camera = transform_points(invert(world_from_camera), position.astype(np.float64))

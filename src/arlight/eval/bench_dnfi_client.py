@@ -1,0 +1,104 @@
+"""``arlight bench dnfi-client``: the client over the camera animation of thesis figure 6.9 on the
+Cornell room (the camera approaches the Bunny from 11 % of the screen to all of it), with each
+culling strategy, at 960x540 with 32 VALs from the server on the simulated rig.
+
+Per frame and strategy: ``coverage``, ``active_light_fraction`` (pixel-light pairs the lists
+hand to the pixels, over pixels x lights), ``visibility_tests`` (pairs facing each other, each
+two shadow-map lookups), ``frame_ms`` (G-buffer + shadow maps + culling + shading) and
+``light_ms`` (culling + shading, the part the strategies change). Times are medians of
+``repeats`` runs; the G-buffer and shadow maps are shared by the strategies of a frame.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+from rich.table import Table
+
+from arlight.core.timing import StepTimer
+from arlight.dnfi.camera_animation import approach_poses
+from arlight.dnfi.client_renderer import ClientRenderer, ClientSettings
+from arlight.dnfi.recording import read_rig
+from arlight.dnfi.server import LightServer, ServerSettings
+from arlight.dnfi.vals import ValSettings
+from arlight.eval.machine import machine_info
+from arlight.world.builtin_scenes import builtin_scene
+from arlight.world.fisheye_rig import simulate_fisheye_rig
+from arlight.world.mobile_capture import pinhole_for
+from arlight.world.renderer import RenderSettings
+
+STRATEGIES = ("hemisphere", "npc", "tll")
+
+
+def light_model(out: Path, lights: int, resolution: int = 512, spp: int = 32):
+    """The server's model of the simulated Cornell rig (one time step, cached renders)."""
+    scene, base_dir = builtin_scene("cornell")
+    rig = out / "cornell-rig"
+    simulate_fisheye_rig(scene, base_dir, rig, 1, resolution, render=RenderSettings(spp=spp))
+    recording = read_rig(rig)
+    server = LightServer(recording.mesh, recording.cameras, recording.object_centres,
+                         ServerSettings(vals=ValSettings(clusters=lights)))
+    model, _ = server.update(recording.images(0))
+    return scene, base_dir, model
+
+
+def run(out: Path, frames: int = 8, resolution: tuple[int, int] = (960, 540), lights: int = 32, tile: int = 16,
+        repeats: int = 3) -> dict:
+    """Run the benchmark; returns the figures (also written to ``out/dnfi-client.json``)."""
+    scene, base_dir, model = light_model(out, lights)
+    camera = pinhole_for(*resolution, scene.view.fov_y_deg)
+    renderer = ClientRenderer(scene, base_dir, camera, ClientSettings(tile=tile, background_spp=4))
+    target = np.mean([o.box_corners().mean(axis=0) for o in renderer.objects], axis=0)
+    poses = approach_poses(np.asarray(scene.view.position), target, renderer.coverage, frames)
+    per_strategy = {s: [] for s in STRATEGIES}
+    pixels = resolution[0] * resolution[1]
+    renderer.prepare(model, poses[0])  # compile the kernels
+    for pose in poses:
+        renderer.timer = StepTimer()
+        gbuffer, background = renderer.prepare(model, pose)
+        shared = renderer.timer.medians_ms()
+        for strategy in STRATEGIES:
+            times = []
+            for _ in range(repeats):
+                start = time.perf_counter()
+                shaded = renderer.light(gbuffer, background, model, pose, strategy)
+                times.append((time.perf_counter() - start) * 1e3)
+            light_ms = float(np.median(times))
+            per_strategy[strategy].append({
+                "coverage": gbuffer.coverage, "active_light_fraction": shaded.evaluated / (pixels * model.count),
+                "visibility_tests": shaded.visibility_tests, "light_ms": light_ms,
+                "frame_ms": shared["gbuffer"] + shared["shadow_maps"] + light_ms,
+                "gbuffer_ms": shared["gbuffer"], "shadow_maps_ms": shared["shadow_maps"]})
+    base = per_strategy["hemisphere"]
+    best = min(("npc", "tll"), key=lambda s: per_strategy[s][0]["frame_ms"])
+    figures = {"machine": machine_info(), "backend": machine_info()["backend"], "resolution": list(resolution),
+               "lights": model.count, "tile": tile, "frames": per_strategy, "best": best}
+    for name in ("frame_ms", "light_ms"):
+        suffix = "" if name == "frame_ms" else "_light_pass"
+        figures[f"speedup_at_start{suffix}"] = base[0][name] / per_strategy[best][0][name]
+        figures[f"overhead_at_full{suffix}"] = per_strategy[best][-1][name] / base[-1][name] - 1.0
+    figures["method_rmse"] = None  # the figure-5.12 comparison is not built yet
+    return figures
+
+
+def table(figures: dict) -> Table:
+    """One row per frame: coverage, then frame and light-pass ms per strategy."""
+    t = Table(title=f"dnfi-client ({figures['resolution'][0]}x{figures['resolution'][1]}, {figures['lights']} VALs, "
+                    f"{figures['backend']})")
+    t.add_column("frame")
+    t.add_column("coverage", justify="right")
+    for strategy in STRATEGIES:
+        t.add_column(f"{strategy} ms (light)", justify="right")
+        t.add_column(f"{strategy} lights", justify="right")
+    for index in range(len(figures["frames"]["hemisphere"])):
+        row = [str(index), f"{figures['frames']['hemisphere'][index]['coverage']:.0%}"]
+        for strategy in STRATEGIES:
+            e = figures["frames"][strategy][index]
+            row += [f"{e['frame_ms']:.0f} ({e['light_ms']:.0f})", f"{e['active_light_fraction']:.0%}"]
+        t.add_row(*row)
+    t.caption = (f"best {figures['best']}: speed-up at start {figures['speedup_at_start']:.2f}x "
+                 f"(light pass {figures['speedup_at_start_light_pass']:.2f}x), overhead at full coverage "
+                 f"{figures['overhead_at_full']:.1%} (light pass {figures['overhead_at_full_light_pass']:.1%})")
+    return t
