@@ -116,3 +116,23 @@ def test_unshadowed_shading_is_the_light_models_irradiance(client):
     expected = gbuffer.indirect[virtual] + gbuffer.reflectance[virtual] / np.pi * model.irradiance(points, normals)
     np.testing.assert_allclose(shaded[virtual], expected, rtol=1e-4, atol=1e-6)
     np.testing.assert_allclose(shaded[~virtual], background[~virtual], atol=1e-6)
+
+
+def test_shadow_map_slices_follow_the_most_recently_moved_lights(client):
+    renderer, _ = client
+    maps = renderer.maps
+    model = synthetic_model(40, seed=7)  # 3 slices: 16, 16 and 8 lights
+    positions = model.positions.astype(np.float64)
+    assert maps.update(positions, None) == list(range(40))  # everything is new
+    assert maps.update(positions, 1) == []  # nothing moved: the maps stay
+    moved = positions.copy()
+    moved[20] += [0.1, 0, 0]  # slice 1
+    assert maps.update(moved, 1) == list(range(16, 32))
+    older = moved.copy()
+    older[3] += [0.1, 0, 0]  # slice 0 moves, but no slice is rendered this frame
+    assert maps.update(older, 0) == []
+    newer = older.copy()
+    newer[35] += [0.1, 0, 0]  # then slice 2 moves: it goes first
+    assert maps.update(newer, 1) == list(range(32, 40))
+    assert maps.update(newer, 1) == list(range(16))
+    assert maps.update(newer, 1) == []

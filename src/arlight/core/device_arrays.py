@@ -39,8 +39,8 @@ def floats(array: np.ndarray):
     return _owned(np.asarray(array))
 
 
-def host(value) -> np.ndarray:
-    """A Dr.Jit array back on the host: (N, 3) for 3-vectors and colours, (N,) for scalars, float64.
+def host(value, dtype=np.float64) -> np.ndarray:
+    """A Dr.Jit array back on the host: (N, 3) for 3-vectors and colours, (N,) for scalars.
 
     Evaluated first and read component by component: converting a 3-vector whole fuses a scatter
     into one packed buffer (offsets N and 2N compiled in as literals) into the kernel that
@@ -49,8 +49,8 @@ def host(value) -> np.ndarray:
 
     dr.eval(value)
     if dr.depth_v(value) == 1:
-        return np.asarray(value, np.float64)
-    return np.stack([np.asarray(component, np.float64) for component in value], axis=1)
+        return np.asarray(value, dtype)
+    return np.stack([np.asarray(component, dtype) for component in value], axis=1)
 
 
 def take(value, index):

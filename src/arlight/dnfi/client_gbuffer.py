@@ -68,37 +68,39 @@ def client_gbuffer(world_from_camera: np.ndarray, camera_directions: np.ndarray,
     """One ray cast per pixel into ``scene`` (the world's real and virtual shapes, Mitsuba), the
     virtual ones being ``virtual_shapes[k]`` for ``objects[k]`` with the light model's radiance
     SH ``radiance_sh[k]``. camera_directions: (H W, 3) unit rays in camera space (row-major);
-    shape: (H, W)."""
+    shape: (H, W). Everything per pixel runs in one Dr.Jit kernel."""
     mi = mitsuba()
     import drjit as dr
 
-    directions = camera_directions @ world_from_camera[:3, :3].T
-    origin = world_from_camera[:3, 3]
-    rays = mi.Ray3f(mi.Point3f(*[float(v) for v in origin]), device_arrays.vectors(directions))
+    directions = device_arrays.vectors(camera_directions @ world_from_camera[:3, :3].T)
+    forward = [float(v) for v in world_from_camera[:3, 2]]
+    origin = mi.Point3f(*[float(v) for v in world_from_camera[:3, 3]])
+    rays = mi.Ray3f(origin, directions)
     hit = scene.ray_intersect_preliminary(rays)
     si = hit.compute_surface_interaction(rays)
-    albedo = si.bsdf().eval_diffuse_reflectance(si)
-    mine_k = [hit.shape == mi.ShapePtr(mesh_shape) for mesh_shape in virtual_shapes]
-    valid = si.is_valid()
-    # evaluated together: read one by one, each would trace all rays again
-    dr.eval(hit.t, hit.prim_index, hit.prim_uv, si.p, si.sh_frame.n, albedo, valid, *mine_k)
-    found = np.asarray(valid)
-    depth = np.where(found, device_arrays.host(hit.t) * camera_directions[:, 2], np.inf)
-    position, normal = device_arrays.host(si.p), device_arrays.host(si.sh_frame.n)
-    reflectance = device_arrays.host(albedo)
-    indirect = np.zeros_like(position)
-    virtual = np.zeros(len(depth), bool)
-    prim_index = np.asarray(hit.prim_index)
-    barycentric = np.stack([np.asarray(hit.prim_uv.x), np.asarray(hit.prim_uv.y)], axis=1)
-    for k, obj in enumerate(objects):
-        mine = found & np.asarray(mine_k[k])
-        faces = obj.mesh.faces[prim_index[mine]]
-        weights = np.column_stack([1.0 - barycentric[mine].sum(axis=1), barycentric[mine]])
-        vertex_light = indirect_radiance(obj.transfer, obj.albedo, radiance_sh[k])
-        indirect[mine] = np.einsum("nk,nkc->nc", weights, vertex_light[faces])
-        reflectance[mine] = obj.albedo
+    found = si.is_valid()
+    depth = dr.select(found, dr.dot(si.p - origin, mi.Vector3f(*forward)), np.inf)
+    normal = dr.select(dr.dot(si.sh_frame.n, directions) > 0, -si.sh_frame.n, si.sh_frame.n)
+    reflectance = mi.Vector3f(si.bsdf().eval_diffuse_reflectance(si))
+    indirect = dr.zeros(mi.Vector3f, dr.width(directions))
+    virtual = mi.Bool(False)
+    for k, (obj, mesh_shape) in enumerate(zip(objects, virtual_shapes)):
+        mine = found & (hit.shape == mi.ShapePtr(mesh_shape))
+        light = device_arrays.floats(indirect_radiance(obj.transfer, obj.albedo, radiance_sh[k]).ravel())
+        faces = mi.UInt32(np.ascontiguousarray(obj.mesh.faces.ravel(), np.uint32))
+        b1, b2 = hit.prim_uv.x, hit.prim_uv.y
+        value = dr.zeros(mi.Vector3f, dr.width(directions))
+        for corner, weight in enumerate((1.0 - b1 - b2, b1, b2)):
+            vertex = dr.gather(mi.UInt32, faces, hit.prim_index * 3 + corner, mine)
+            value += weight * mi.Vector3f(*[dr.gather(mi.Float, light, vertex * 3 + c, mine) for c in range(3)])
+        indirect = dr.select(mine, value, indirect)
+        reflectance = dr.select(mine, mi.Vector3f(*[float(v) for v in obj.albedo]), reflectance)
         virtual |= mine
-    normal = np.where(np.sum(normal * directions, axis=1, keepdims=True) > 0, -normal, normal)
+    dr.eval(depth, normal, si.p, reflectance, indirect, virtual)  # one kernel: read one by one, each re-traces
     h, w = shape
-    return ClientGBuffer(depth.reshape(h, w), virtual.reshape(h, w), position.reshape(h, w, 3),
-                         normal.reshape(h, w, 3), reflectance.reshape(h, w, 3), indirect.reshape(h, w, 3))
+
+    def image(value) -> np.ndarray:
+        return device_arrays.host(value, np.float32).reshape(h, w, *(() if dr.depth_v(value) == 1 else (3,)))
+
+    return ClientGBuffer(image(depth), np.asarray(virtual).reshape(h, w), image(si.p), image(normal),
+                         image(reflectance), image(indirect))

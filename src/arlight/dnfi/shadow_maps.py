@@ -4,8 +4,10 @@ Each VAL's light frustum is fitted to the virtual objects' boxes: a square persp
 from the VAL's position towards them, its near plane just in front of them and its far plane
 bounding the room. One map holds the reconstructed (real) geometry, one the virtual geometry;
 both are 128^2 depth maps (distance along the frustum's axis), in slices of 4 x 4 maps. Each
-frame updates one slice of each kind, round robin, lights that moved since their maps were made
-first. Real geometry between the light and the near plane is projected onto the near plane.
+frame updates one slice of each kind among the slices with stale maps, the one whose light
+moved most recently first (the thesis re-renders a slice every frame; maps of lights that did
+not move stay valid while the objects stand still). Real geometry between the light and the
+near plane is projected onto the near plane.
 
 Lookups give V (the point is lit in the real scene) and V-hat (not shadowed by virtual objects);
 outside a light's frustum V-hat is 1, as no virtual object is there to shadow it.
@@ -121,31 +123,38 @@ class ShadowMaps:
         self.real = np.zeros((0, resolution, resolution), np.float32)
         self.virtual = np.zeros((0, resolution, resolution), np.float32)
         self.made_at = np.zeros((0, 3))  # VAL positions the maps were made for
-        self._next_slice = 0
+        self._previous = np.zeros((0, 3))  # positions of the last update
+        self._moved_frame = np.zeros(0, np.int64)  # the update in which each light last moved
+        self._frame = 0
 
     def _fit_all(self, positions: np.ndarray) -> None:
         self.frusta = [fit_frustum(p, self.boxes, self.room_corners) for p in positions]
 
     def update(self, positions: np.ndarray, slices_per_frame: int | None = 1) -> list[int]:
-        """Follow the model's VAL positions ``(M, 3)``: refit the frusta and re-render one slice
-        (or ``slices_per_frame``, None = all) of each kind; returns the lights updated."""
+        """Follow the model's VAL positions ``(M, 3)``: refit the frusta and re-render up to
+        ``slices_per_frame`` slices (None: all) of each kind among those holding a light whose
+        maps are stale, the slice of the most recently moved light first. Maps of lights that
+        did not move are kept (the objects are static). Returns the lights updated."""
         positions = np.asarray(positions, np.float64)
         count = len(positions)
+        self._frame += 1
         if count != len(self.made_at):
             self.real = np.full((count, self.resolution, self.resolution), np.inf, np.float32)
             self.virtual = np.full_like(self.real, np.inf)
             self.made_at = np.full((count, 3), np.nan)
+            self._previous = np.full((count, 3), np.nan)
+            self._moved_frame = np.zeros(count, np.int64)
+        moving = ~np.all(np.isclose(self._previous, positions, atol=1e-4), axis=1)
+        self._moved_frame[moving] = self._frame
+        self._previous = positions.copy()
         self._fit_all(positions)
-        moved = np.flatnonzero(~np.all(np.isclose(self.made_at, positions, atol=1e-4), axis=1))
+        stale = ~np.all(np.isclose(self.made_at, positions, atol=1e-4), axis=1)
         slices = -(-count // SLICE)
-        todo = slices if slices_per_frame is None else min(slices_per_frame, slices)
+        recency = [self._moved_frame[i * SLICE:(i + 1) * SLICE][stale[i * SLICE:(i + 1) * SLICE]].max(initial=-1)
+                   for i in range(slices)]
+        order = [i for i in np.argsort(recency, kind="stable")[::-1] if recency[i] >= 0]
         chosen: list[int] = []
-        for _ in range(todo):
-            if len(moved):  # the slice of the first moved light, recently moved lights first
-                slice_index = int(moved[0] // SLICE)
-            else:
-                slice_index = self._next_slice % slices
-                self._next_slice += 1
+        for slice_index in order[:len(order) if slices_per_frame is None else slices_per_frame]:
             lights = list(range(slice_index * SLICE, min((slice_index + 1) * SLICE, count)))
             bounded = [j for j in lights if not self.frusta[j].everywhere]
             if bounded:
@@ -154,8 +163,7 @@ class ShadowMaps:
                 self.virtual[bounded] = render_depths(frusta, self.virtual_scene, self.resolution, clamp_near=False)
             self.made_at[lights] = positions[lights]
             chosen += lights
-            moved = np.setdiff1d(moved, lights)
-        return chosen
+        return sorted(chosen)
 
     def frusta_table(self) -> np.ndarray:
         """Per light: light_from_world's top three rows, tan_half, near, far, everywhere: (M, 16)."""
