@@ -55,6 +55,9 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
     import drjit as dr
 
     h, w = gbuffer.depth.shape
+    base = np.where(gbuffer.virtual.ravel()[:, None], gbuffer.indirect.reshape(-1, 3), background.reshape(-1, 3))
+    if model.count == 0 or lists.entries == 0:
+        return ShadedFrame(base.reshape(h, w, 3).astype(np.float32), 0, 0)
     hit = np.isfinite(gbuffer.depth).ravel()
     tile = grid.tile_of_pixels(h, w).ravel()
     offsets = lists.offsets
@@ -64,9 +67,8 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
     rho = device_arrays.vectors(gbuffer.reflectance.reshape(-1, 3))
     z = device_arrays.floats(np.where(hit, gbuffer.depth.ravel(), 0.0))
     virtual = device_arrays.floats(gbuffer.virtual.ravel().astype(np.float32)) > 0.5
-    light_index = _uints(lists.lights) if lists.entries else _uints(np.zeros(1))
-    z_start = device_arrays.floats(lists.z_start if lists.entries else np.zeros(1))
-    z_end = device_arrays.floats(lists.z_end if lists.entries else np.zeros(1))
+    light_index = _uints(lists.lights)
+    z_start, z_end = device_arrays.floats(lists.z_start), device_arrays.floats(lists.z_end)
     positions = device_arrays.floats(model.positions.ravel())
     normals = device_arrays.floats(model.normals.ravel())
     intensity = device_arrays.floats(model.intensity.ravel())
@@ -112,7 +114,6 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
     state = (_uints(start), _uints(end), dr.zeros(mi.Vector3f, lanes), dr.zeros(mi.UInt32, lanes))
     _, _, total, tests = dr.while_loop(state, cond, body, labels=("i", "stop", "total", "tests"),
                                        label="tiled differential shading")
-    base = np.where(gbuffer.virtual.ravel()[:, None], gbuffer.indirect.reshape(-1, 3), background.reshape(-1, 3))
     radiance = base + device_arrays.host(total)
     return ShadedFrame(radiance.reshape(h, w, 3).astype(np.float32), int((end - start).sum()),
                        int(np.asarray(tests, np.int64).sum()))

@@ -272,6 +272,8 @@ def cull(strategy: Strategy, grid: TileGrid, camera: PinholeCamera, world_from_c
     """The per-tile light lists of ``strategy`` for VALs at ``positions`` with ``normals`` (M, 3)."""
     count = len(positions)
     shows = np.isfinite(grid.z_min).ravel()
+    if count == 0:
+        return LightLists.from_mask(np.zeros((len(shows), 0), bool))
     if strategy == "none":
         return LightLists.from_mask(np.repeat(shows[:, None], count, axis=1))
     corners = tile_corners_world(grid, camera, world_from_camera)

@@ -64,6 +64,15 @@ class LightServer:
         self._projection = sh.projection_weights(settings.cube)
         self._features = TexelFeatures(self.atlas, settings.vals.normal_weight)
 
+    def project_sh(self, radiance: np.ndarray) -> np.ndarray:
+        """Radiance SH (K, 9, 3) around each object's centre of an atlas image (R, R, 3): the
+        atlas seen through a cube map from the centre (eq. 5.7 and 5.9)."""
+        coefficients = []
+        for texel, hit in self._cube_texels:
+            values = np.where(hit[:, None], radiance[texel[:, 1], texel[:, 0]], 0.0)
+            coefficients.append(self._projection @ values)
+        return np.asarray(coefficients, np.float32).reshape(-1, 9, 3)
+
     def update(self, images: list[np.ndarray], timestamp: float = 0.0) -> tuple[LightModel, dict]:
         """A LightModel from one HDR frame (H, W, 3) per camera, and the intermediate atlases."""
         t, s = self.timer, self.settings
@@ -83,11 +92,7 @@ class LightServer:
             indirect = padded - direct
         model, self._centres = extract_vals(atlas, direct, s.vals, self._centres, t, self._features)
         with t.step("sh_projection"):
-            coefficients = []
-            for texel, hit in self._cube_texels:
-                values = np.where(hit[:, None], indirect[texel[:, 1], texel[:, 0]], 0.0)
-                coefficients.append(self._projection @ values)
-            model.sh = np.asarray(coefficients, np.float32).reshape(-1, 9, 3)
+            model.sh = self.project_sh(indirect)
         model.sequence, model.timestamp = self.sequence, timestamp
         self.sequence += 1
         return model, {"radiance": padded, "direct": direct, "indirect": indirect, "weights": weights}

@@ -35,7 +35,7 @@ class ValSettings:
     normal_weight: float = 0.25**2
 
 
-def _features(positions: np.ndarray, normals: np.ndarray, normal_weight: float) -> np.ndarray:
+def clustering_features(positions: np.ndarray, normals: np.ndarray, normal_weight: float) -> np.ndarray:
     """(N, 6) features whose squared distance is |dp|^2 + (lambda / 2) |dn|^2, which for unit
     normals equals the thesis's normal-weighted |dp|^2 + lambda (1 - n . n_c)."""
     return np.concatenate([positions, np.sqrt(normal_weight / 2.0) * normals], axis=1)
@@ -89,7 +89,7 @@ class TexelFeatures:
 
         mi = mitsuba()
         self.flat = np.flatnonzero(atlas.valid.ravel())
-        features = _features(atlas.position.reshape(-1, 3)[self.flat], atlas.normal.reshape(-1, 3)[self.flat],
+        features = clustering_features(atlas.position.reshape(-1, 3)[self.flat], atlas.normal.reshape(-1, 3)[self.flat],
                              normal_weight).astype(np.float32)
         self._columns = [mi.Float(features[:, d]) for d in range(features.shape[1])]
         self.normals = atlas.normal.reshape(-1, 3)[self.flat].astype(np.float64)
@@ -133,7 +133,7 @@ def extract_vals(atlas: RadianceAtlas, direct: np.ndarray, settings: ValSettings
         points = ImageDistribution(weight).sample(hammersley(settings.samples))
         rows = np.clip(points[:, 1].astype(int), 0, size[0] - 1)
         columns = np.clip(points[:, 0].astype(int), 0, size[1] - 1)
-        sample_features = _features(atlas.position[rows, columns], atlas.normal[rows, columns],
+        sample_features = clustering_features(atlas.position[rows, columns], atlas.normal[rows, columns],
                                     settings.normal_weight)
     with timer.step("kmeans"):
         clusters = min(settings.clusters, len(np.unique(rows * size[1] + columns)))
@@ -174,6 +174,6 @@ def _integrate_on_device(atlas: RadianceAtlas, intensity: np.ndarray, lit: np.nd
 def _integrate(atlas: RadianceAtlas, intensity: np.ndarray, lit: np.ndarray, centres: np.ndarray,
                settings: ValSettings) -> LightModel:
     """Assign every lit texel to its nearest centre and sum intensity, area and normal per cluster."""
-    label = nearest_centre(_features(atlas.position[lit], atlas.normal[lit], settings.normal_weight), centres)
+    label = nearest_centre(clustering_features(atlas.position[lit], atlas.normal[lit], settings.normal_weight), centres)
     return _sums(label, len(centres), atlas.area[lit].astype(np.float64), intensity[lit].astype(np.float64),
                  atlas.normal[lit].astype(np.float64), centres)

@@ -6,7 +6,9 @@ Per frame and strategy: ``coverage``, ``active_light_fraction`` (pixel-light pai
 hand to the pixels, over pixels x lights), ``visibility_tests`` (pairs facing each other, each
 two shadow-map lookups), ``frame_ms`` (G-buffer + shadow maps + culling + shading) and
 ``light_ms`` (culling + shading, the part the strategies change). Times are medians of
-``repeats`` runs; the G-buffer and shadow maps are shared by the strategies of a frame.
+``repeats`` runs; the G-buffer and shadow maps are shared by the strategies of a frame. The
+light model is static, so after the first frames no shadow map is stale;
+``shadow_slice_update_ms`` is what one slice of each kind costs when lights move.
 """
 
 from __future__ import annotations
@@ -17,15 +19,20 @@ from pathlib import Path
 import numpy as np
 from rich.table import Table
 
+from arlight.core.pose import look_at
 from arlight.core.timing import StepTimer
+from arlight.dnfi.atlas import RadianceAtlas
 from arlight.dnfi.camera_animation import approach_poses
 from arlight.dnfi.client_renderer import ClientRenderer, ClientSettings
+from arlight.dnfi.light_comparison import method_models
 from arlight.dnfi.recording import read_rig
 from arlight.dnfi.server import LightServer, ServerSettings
-from arlight.dnfi.vals import ValSettings
+from arlight.dnfi.vals import ValSettings, extract_vals
+from arlight.eval.augmentation_metrics import relative_rmse
 from arlight.eval.machine import machine_info
 from arlight.world.builtin_scenes import builtin_scene
 from arlight.world.fisheye_rig import simulate_fisheye_rig
+from arlight.world.groundtruth import AugmentationTruth
 from arlight.world.mobile_capture import pinhole_for
 from arlight.world.renderer import RenderSettings
 
@@ -33,21 +40,48 @@ STRATEGIES = ("hemisphere", "npc", "tll")
 
 
 def light_model(out: Path, lights: int, resolution: int = 512, spp: int = 32):
-    """The server's model of the simulated Cornell rig (one time step, cached renders)."""
+    """The server's model of the simulated Cornell rig (one time step, cached renders), with the
+    server and its intermediate atlases."""
     scene, base_dir = builtin_scene("cornell")
     rig = out / "cornell-rig"
     simulate_fisheye_rig(scene, base_dir, rig, 1, resolution, render=RenderSettings(spp=spp))
     recording = read_rig(rig)
     server = LightServer(recording.mesh, recording.cameras, recording.object_centres,
                          ServerSettings(vals=ValSettings(clusters=lights)))
-    model, _ = server.update(recording.images(0))
-    return scene, base_dir, model
+    model, atlases = server.update(recording.images(0))
+    return scene, base_dir, model, server, atlases
+
+
+def method_rmse(scene, base_dir, server, atlases, lights: int, resolution: tuple[int, int], truth_spp: int,
+                vpl_count: int = 512) -> dict:
+    """Thesis figure 5.12: each light representation rendered by the client over the path-traced
+    view without the object, against the path-traced view with it (same seeds), relative RMSE
+    over the object and the pixels it changes. The VALs (``lights`` of them) and the VPLs come
+    from the same server update."""
+    camera = pinhole_for(*resolution, scene.view.fov_y_deg)
+    pose = look_at(np.asarray(scene.view.position), np.asarray(scene.view.look_at))
+    renderer = ClientRenderer(scene, base_dir, camera, ClientSettings(slices_per_frame=None))
+    without, with_object, delta, delta_noise = renderer.world.render_difference(
+        camera, pose, RenderSettings(spp=truth_spp, seed=5))
+    geometry = RadianceAtlas(server.atlas.position, server.atlas.normal,
+                             server.atlas.area * (atlases["weights"] > 0), atlases["radiance"])
+    model, _ = extract_vals(geometry, atlases["direct"], ValSettings(clusters=lights))
+    model.sh = server.project_sh(atlases["indirect"])
+    figures = {}
+    for name, candidate in method_models(model, atlases, server.atlas, server.project_sh, vpl_count).items():
+        gbuffer, _ = renderer.prepare(candidate, pose)
+        truth = AugmentationTruth(without, with_object, gbuffer.virtual.astype(np.float32), delta, delta_noise, None)
+        region = truth.changed_region() | gbuffer.virtual
+        shaded = renderer.light(gbuffer, without.radiance, candidate, pose, "npc")
+        figures[name] = {"rel_rmse": relative_rmse(shaded.radiance, with_object.radiance, region),
+                         "lights": candidate.count}
+    return figures
 
 
 def run(out: Path, frames: int = 8, resolution: tuple[int, int] = (960, 540), lights: int = 32, tile: int = 16,
         repeats: int = 3) -> dict:
     """Run the benchmark; returns the figures (also written to ``out/dnfi-client.json``)."""
-    scene, base_dir, model = light_model(out, lights)
+    scene, base_dir, model, server, atlases = light_model(out, lights)
     camera = pinhole_for(*resolution, scene.view.fov_y_deg)
     renderer = ClientRenderer(scene, base_dir, camera, ClientSettings(tile=tile, background_spp=4))
     target = np.mean([o.box_corners().mean(axis=0) for o in renderer.objects], axis=0)
@@ -71,15 +105,22 @@ def run(out: Path, frames: int = 8, resolution: tuple[int, int] = (960, 540), li
                 "visibility_tests": shaded.visibility_tests, "light_ms": light_ms,
                 "frame_ms": shared["gbuffer"] + shared["shadow_maps"] + light_ms,
                 "gbuffer_ms": shared["gbuffer"], "shadow_maps_ms": shared["shadow_maps"]})
+    slice_ms = []
+    for _ in range(repeats):  # the cost of one slice of each kind, when lights move
+        renderer.maps.made_at[:] = np.nan
+        start = time.perf_counter()
+        renderer.maps.update(model.positions, 1)
+        slice_ms.append((time.perf_counter() - start) * 1e3)
     base = per_strategy["hemisphere"]
     best = min(("npc", "tll"), key=lambda s: per_strategy[s][0]["frame_ms"])
     figures = {"machine": machine_info(), "backend": machine_info()["backend"], "resolution": list(resolution),
-               "lights": model.count, "tile": tile, "frames": per_strategy, "best": best}
+               "lights": model.count, "tile": tile, "frames": per_strategy, "best": best,
+               "shadow_slice_update_ms": float(np.median(slice_ms))}
     for name in ("frame_ms", "light_ms"):
         suffix = "" if name == "frame_ms" else "_light_pass"
         figures[f"speedup_at_start{suffix}"] = base[0][name] / per_strategy[best][0][name]
         figures[f"overhead_at_full{suffix}"] = per_strategy[best][-1][name] / base[-1][name] - 1.0
-    figures["method_rmse"] = None  # the figure-5.12 comparison is not built yet
+    figures["method_rmse"] = method_rmse(scene, base_dir, server, atlases, 16, (320, 180), 256)
     return figures
 
 
