@@ -2,12 +2,15 @@
 clamped cosine (Ramamoorthi and Hanrahan's A_l), shadow maps agree with ray casting, unshadowed
 shading is the light model's own irradiance, and light culling never changes the image."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import trimesh
 
 from arlight.core import device_arrays, sh
 from arlight.core.backend import mitsuba
+from arlight.core.materials import ObjectMaterial
 from arlight.core.mesh import TriangleMesh
 from arlight.core.pose import look_at
 from arlight.dnfi.client_renderer import ClientRenderer, ClientSettings
@@ -155,3 +158,47 @@ def test_vpls_carry_the_atlas_light_and_clusters_conserve_it():
     assert clusters.count == 16
     np.testing.assert_allclose(clusters.intensity.sum(axis=0), vpls.intensity.sum(axis=0), rtol=1e-5)
     np.testing.assert_allclose(clusters.area.sum(), vpls.area.sum(), rtol=1e-5)
+
+
+@pytest.mark.parametrize("material", [ObjectMaterial("phong", specular=0.4, exponent=30.0),
+                                      ObjectMaterial("metal", exponent=40.0)])
+def test_glossy_and_metal_objects_reflect_each_val_by_their_brdf(material):
+    """Without shadows, a virtual pixel shows its PRT light (none for metal) plus, per VAL, its
+    BRDF (core.brdf, evaluated independently in NumPy) times pi I cos cos / (pi r^2 + A)."""
+    from arlight.core.sampling import orthonormal_basis
+
+    scene, base_dir = builtin_scene("cornell")
+    camera = pinhole_for(96, 54, 60.0)
+    renderer = ClientRenderer(scene, base_dir, camera, ClientSettings(tile=8, background_spp=2, shadow_resolution=32,
+                                                                       slices_per_frame=None, material=material))
+    obj = scene.virtual_objects[0]
+    eye = np.array([2.2, 0.9, 2.1])
+    pose = look_at(eye, np.array(obj.position) + [0, 0.2, 0])
+    model = synthetic_model(6, seed=9)
+    gbuffer, background = renderer.prepare(model, pose)
+    renderer.maps.real[:] = np.inf
+    renderer.maps.virtual[:] = np.inf
+    shaded = renderer.light(gbuffer, background, model, pose, "none").radiance[gbuffer.virtual]
+    x, n = gbuffer.position[gbuffer.virtual].astype(np.float64), gbuffer.normal[gbuffer.virtual].astype(np.float64)
+    tangent, bitangent = orthonormal_basis(n)
+
+    def local(v):
+        return np.stack([np.sum(v * tangent, 1), np.sum(v * bitangent, 1), np.sum(v * n, 1)], axis=1)
+
+    wo = eye - x
+    wo /= np.linalg.norm(wo, axis=1, keepdims=True)
+    expected = gbuffer.indirect[gbuffer.virtual].astype(np.float64)
+    assert (material.kind == "metal") == np.allclose(expected, 0.0)
+    reflectance = replace(material, albedo=tuple(scene.materials[obj.material].albedo)).brdf()
+    for j in range(model.count):
+        d = model.positions[j] - x
+        r2 = np.sum(d * d, axis=1)
+        wi = d / np.sqrt(r2)[:, None]
+        cos_i = np.sum(wi * n, axis=1)
+        cos_j = -wi @ model.normals[j]
+        facing = (cos_i > 0) & (cos_j > 0)
+        f = reflectance.eval(local(wi), local(wo))
+        expected += np.where(facing[:, None], np.pi * f * model.intensity[j] * (cos_i * cos_j / (np.pi * r2 +
+                                                                                               model.area[j]))[:, None],
+                             0.0)
+    np.testing.assert_allclose(shaded, expected, rtol=2e-3, atol=1e-5)

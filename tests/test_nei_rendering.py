@@ -9,6 +9,7 @@ import trimesh
 
 from arlight.core import cubemap, device_arrays
 from arlight.core.backend import mitsuba
+from arlight.core.materials import ObjectMaterial
 from arlight.core.mesh import TriangleMesh
 from arlight.core.pointcloud_io import PointCloud
 from arlight.nei.cone_tracing import VoxelConeTracer
@@ -20,7 +21,7 @@ from arlight.nei.impostor_tracing import ImpostorTracer
 from arlight.nei.material_estimation import estimate_reflectance
 from arlight.nei.object_shading import shade_object
 from arlight.nei.scene_volume import SceneVolume
-from arlight.nei.virtual_object import ObjectMaterial, PrimaryHits, VirtualObject
+from arlight.nei.virtual_object import PrimaryHits, VirtualObject
 
 ROOM = np.array([4.0, 3.0, 5.0])
 FACE_COLOURS = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 0], [0, 1, 1], [1, 0, 1]], float)

@@ -11,6 +11,7 @@ from rich.console import Console
 from arlight.capture import CaptureError, open_capture
 from arlight.cli.options import indices, vector3
 from arlight.cli.progress import progress_bar
+from arlight.core.materials import ObjectMaterial
 from arlight.core.mesh import MeshError
 from arlight.core.pointcloud_io import PointCloudError
 from arlight.nei.acquisition import AcquisitionSettings
@@ -18,7 +19,7 @@ from arlight.nei.augment_capture import augment_capture
 from arlight.nei.augment_outputs import ReconstructionError, read_reconstruction
 from arlight.nei.augmentation import METHODS, AugmentSettings
 from arlight.nei.quality import PRESETS, preset
-from arlight.nei.virtual_object import ObjectMaterial, VirtualObject
+from arlight.nei.virtual_object import VirtualObject
 from arlight.world.mitsuba_scene import load_scene_mesh
 
 

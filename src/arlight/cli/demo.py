@@ -23,6 +23,7 @@ from arlight.cli.options import resolution as parse_resolution
 from arlight.cli.progress import progress_bar
 from arlight.core import backend
 from arlight.core.image_io import write_image
+from arlight.core.materials import ObjectMaterial
 from arlight.core.timing import StepTimer
 from arlight.eval.augmentation_metrics import augmentation_errors
 from arlight.nei.acquisition import AcquisitionSettings
@@ -31,7 +32,7 @@ from arlight.nei.augment_outputs import difference_picture, read_reconstruction
 from arlight.nei.augmentation import METHODS, AugmentSettings
 from arlight.nei.quality import PRESETS, preset
 from arlight.nei.reconstruction import reconstruct, write_reconstruction
-from arlight.nei.virtual_object import ObjectMaterial, VirtualObject
+from arlight.nei.virtual_object import VirtualObject
 from arlight.world.builtin_scenes import builtin_scene
 from arlight.world.groundtruth import augmentation_truth
 from arlight.world.mitsuba_scene import load_scene_mesh

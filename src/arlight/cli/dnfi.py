@@ -13,8 +13,10 @@ from arlight.cli.progress import progress_bar
 from arlight.cli.rig_source import Dynamic, rig_from_source
 from arlight.core.colour import linear_to_srgb, luminance
 from arlight.core.image_io import write_image
+from arlight.core.materials import ObjectMaterial
 from arlight.dnfi.camera_animation import approach_poses
 from arlight.dnfi.client_renderer import CLIENT_STEPS, ClientRenderer, ClientSettings
+from arlight.dnfi.client_shading import KINDS
 from arlight.dnfi.extraction import STREAM, extract, read_stream
 from arlight.dnfi.light_culling import STRATEGIES
 from arlight.dnfi.recording import RecordingError
@@ -78,6 +80,7 @@ def render_command(
     culling: str = typer.Option("npc", help=f"Light culling: {', '.join(STRATEGIES)}."),
     resolution: str = typer.Option("960x540", help="Client image WIDTHxHEIGHT."),
     tile: int = typer.Option(16, min=8, max=32, help="Tile size in pixels."),
+    material: str = typer.Option("lambert", help="Virtual objects' BRDF: lambert, phong or metal (thesis 5.4.6)."),
     out: Path = typer.Option(..., "--out", help="Output folder (frames/, timing.json)."),
 ) -> None:
     """Render a client's augmented frames from a LightModel stream."""
@@ -93,7 +96,10 @@ def render_command(
         world, base_dir = open_scene(scene)
         width, height = parse_resolution(resolution)
         camera = pinhole_for(width, height, world.view.fov_y_deg)
-        renderer = ClientRenderer(world, base_dir, camera, ClientSettings(culling=culling, tile=tile))
+        if material not in KINDS:
+            raise typer.BadParameter(f"{material!r}: use {', '.join(KINDS)}", param_hint="--material")
+        renderer = ClientRenderer(world, base_dir, camera, ClientSettings(culling=culling, tile=tile,
+                                                                          material=ObjectMaterial(material)))
         poses = camera_path(camera_path_file, renderer, world, frames)
         report = []
         with progress_bar(console, f"rendering ({culling} culling)", len(poses)) as advance:

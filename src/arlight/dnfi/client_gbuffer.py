@@ -15,22 +15,28 @@ import numpy as np
 
 from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
+from arlight.core.materials import ObjectMaterial
 from arlight.core.mesh import TriangleMesh
 from arlight.dnfi.prt import indirect_radiance, transfer_coefficients
 
 
 @dataclass
 class ClientObject:
-    """A virtual object for the client: its placed mesh (world space, vertex normals), albedo
-    (3,), and the PRT transfer of its vertices ``(V, 9)``."""
+    """A virtual object for the client: its placed mesh (world space, vertex normals), material,
+    and the PRT transfer of its vertices ``(V, 9)``."""
 
     mesh: TriangleMesh
-    albedo: np.ndarray
+    material: ObjectMaterial
     transfer: np.ndarray
 
     @classmethod
-    def prepare(cls, mesh: TriangleMesh, albedo, prt_resolution: int = 16) -> "ClientObject":
-        return cls(mesh, np.asarray(albedo, np.float64), transfer_coefficients(mesh, prt_resolution))
+    def prepare(cls, mesh: TriangleMesh, material: ObjectMaterial, prt_resolution: int = 16) -> "ClientObject":
+        return cls(mesh, material, transfer_coefficients(mesh, prt_resolution))
+
+    @property
+    def diffuse(self) -> np.ndarray:
+        """The diffuse albedo PRT lights (3,): none for a metal (thesis section 5.4.6)."""
+        return np.zeros(3) if self.material.kind == "metal" else np.asarray(self.material.albedo, np.float64)
 
     def box_corners(self) -> np.ndarray:
         """The 8 corners of its world-space bounding box: (8, 3)."""
@@ -40,11 +46,13 @@ class ClientObject:
 
 @dataclass
 class ClientGBuffer:
-    """(H, W) images: depth (camera z, metres, inf where nothing), virtual (bool), position,
-    normal (unit, facing the camera), reflectance, indirect (virtual pixels' PRT radiance)."""
+    """(H, W) images: depth (camera z, metres, inf where nothing), virtual (bool), object (int,
+    the virtual object's index, -1 elsewhere), position, normal (unit, facing the camera),
+    reflectance (diffuse), indirect (virtual pixels' PRT radiance)."""
 
     depth: np.ndarray
     virtual: np.ndarray
+    object: np.ndarray
     position: np.ndarray
     normal: np.ndarray
     reflectance: np.ndarray
@@ -84,9 +92,10 @@ def client_gbuffer(world_from_camera: np.ndarray, camera_directions: np.ndarray,
     reflectance = mi.Vector3f(si.bsdf().eval_diffuse_reflectance(si))
     indirect = dr.zeros(mi.Vector3f, dr.width(directions))
     virtual = mi.Bool(False)
+    index = dr.full(mi.Int32, -1, dr.width(directions))
     for k, (obj, mesh_shape) in enumerate(zip(objects, virtual_shapes)):
         mine = found & (hit.shape == mi.ShapePtr(mesh_shape))
-        light = device_arrays.floats(indirect_radiance(obj.transfer, obj.albedo, radiance_sh[k]).ravel())
+        light = device_arrays.floats(indirect_radiance(obj.transfer, obj.diffuse, radiance_sh[k]).ravel())
         faces = mi.UInt32(np.ascontiguousarray(obj.mesh.faces.ravel(), np.uint32))
         b1, b2 = hit.prim_uv.x, hit.prim_uv.y
         value = dr.zeros(mi.Vector3f, dr.width(directions))
@@ -94,13 +103,15 @@ def client_gbuffer(world_from_camera: np.ndarray, camera_directions: np.ndarray,
             vertex = dr.gather(mi.UInt32, faces, hit.prim_index * 3 + corner, mine)
             value += weight * mi.Vector3f(*[dr.gather(mi.Float, light, vertex * 3 + c, mine) for c in range(3)])
         indirect = dr.select(mine, value, indirect)
-        reflectance = dr.select(mine, mi.Vector3f(*[float(v) for v in obj.albedo]), reflectance)
+        reflectance = dr.select(mine, mi.Vector3f(*[float(v) for v in obj.diffuse]), reflectance)
+        index = dr.select(mine, k, index)
         virtual |= mine
-    dr.eval(depth, normal, si.p, reflectance, indirect, virtual)  # one kernel: read one by one, each re-traces
+    dr.eval(depth, normal, si.p, reflectance, indirect, virtual, index)  # one kernel: read one by one, each re-traces
     h, w = shape
 
     def image(value) -> np.ndarray:
         return device_arrays.host(value, np.float32).reshape(h, w, *(() if dr.depth_v(value) == 1 else (3,)))
 
-    return ClientGBuffer(image(depth), np.asarray(virtual).reshape(h, w), image(si.p), image(normal),
+    return ClientGBuffer(image(depth), np.asarray(virtual).reshape(h, w), np.asarray(index).reshape(h, w),
+                         image(si.p), image(normal),
                          image(reflectance), image(indirect))

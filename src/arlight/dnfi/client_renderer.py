@@ -6,7 +6,7 @@ camera's frame in a real deployment); its known geometry is the reconstructed sc
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +14,7 @@ import numpy as np
 from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
 from arlight.core.cameras import PinholeCamera, camera_rays, pixel_grid
+from arlight.core.materials import ObjectMaterial
 from arlight.core.timing import StepTimer
 from arlight.dnfi.client_gbuffer import ClientGBuffer, ClientObject, client_gbuffer, virtual_scene
 from arlight.dnfi.client_shading import ShadedFrame, shade
@@ -32,9 +33,11 @@ class ClientSettings:
     """tile: pixels per tile side (8 to 32); shadow_resolution: texels per map side;
     slices_per_frame: shadow-map slices of each kind updated per frame (None: all);
     prt_resolution: cube-map texels per side of the PRT precomputation; background_spp:
-    samples per pixel of the simulated camera image."""
+    samples per pixel of the simulated camera image; material: the virtual objects' BRDF (its
+    albedo comes from the scene)."""
 
     culling: Strategy = "npc"
+    material: ObjectMaterial = ObjectMaterial()
     tile: int = 16
     shadow_resolution: int = 128
     slices_per_frame: int | None = 1
@@ -60,7 +63,8 @@ class ClientRenderer:
         self.world = RealityRenderer(scene, base_dir)
         self.objects = [ClientObject.prepare(load_scene_mesh(o.mesh, base_dir).placed(o.position, o.scale,
                                                                                     o.rotate_y_deg),
-                                             scene.materials[o.material].albedo, settings.prt_resolution)
+                                             replace(settings.material, albedo=tuple(scene.materials[o.material].albedo)),
+                                             settings.prt_resolution)
                         for o in scene.virtual_objects]
         if not self.objects:
             raise ValueError(f"scene {scene.name!r} has no virtual objects to render")
@@ -112,7 +116,8 @@ class ClientRenderer:
             lists = cull(culling or self.settings.culling, grid, self.camera, world_from_camera,
                          model.positions.astype(np.float64), model.normals.astype(np.float64), self.maps.frusta)
         with self.timer.step("shading"):
-            return shade(gbuffer, background, model, self.maps, grid, lists)
+            return shade(gbuffer, background, model, self.maps, grid, lists, [o.material for o in self.objects],
+                         world_from_camera[:3, 3])
 
     def render(self, model: LightModel, world_from_camera: np.ndarray, culling: Strategy | None = None) -> ClientFrame:
         """Render one frame with ``model``."""

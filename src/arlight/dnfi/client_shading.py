@@ -1,7 +1,8 @@
 """Tiled differential shading on the client (thesis eq. 5.4, 5.5 and 5.11), one Dr.Jit kernel.
 
 Every pixel walks its tile's compacted light list. For light j inside its depth range, with
-L_VAL,j = rho / pi * pi I_j cos(theta_i) cos(theta_j) / (pi r^2 + A_j) (eq. 5.5, Lambertian):
+L_VAL,j = f * pi I_j cos(theta_i) cos(theta_j) / (pi r^2 + A_j) (eq. 5.5; f = rho / pi for
+Lambertian surfaces, the object's BRDF at the VAL's centre for virtual ones):
 
     virtual pixels:  L = L_I + sum_j V_j V-hat_j L_VAL,j
     real pixels:     L = L_b - sum_j V_j (1 - V-hat_j) L_VAL,j
@@ -19,6 +20,7 @@ import numpy as np
 
 from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
+from arlight.core.materials import ObjectMaterial
 from arlight.dnfi.client_gbuffer import ClientGBuffer
 from arlight.dnfi.light_culling import LightLists, TileGrid
 from arlight.dnfi.light_model import LightModel
@@ -48,9 +50,23 @@ def _finite(depth_maps: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(depth_maps), depth_maps, 3.0e38).ravel()
 
 
+KINDS = {"lambert": 0, "phong": 1, "metal": 2}
+
+
+def material_table(materials: list[ObjectMaterial]) -> np.ndarray:
+    """Per object: kind, diffuse albedo (3), specular, exponent, eta (3), k (3): (K, 12) float32."""
+    table = np.zeros((max(len(materials), 1), 12), np.float32)
+    for k, m in enumerate(materials):
+        table[k] = (KINDS[m.kind], *m.albedo, m.specular, m.exponent, *m.eta, *m.k)
+    return table
+
+
 def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, maps: ShadowMaps, grid: TileGrid,
-          lists: LightLists) -> ShadedFrame:
-    """Shade every pixel of ``gbuffer`` over the camera image ``background`` (H, W, 3)."""
+          lists: LightLists, materials: list[ObjectMaterial] | None = None, eye: np.ndarray | None = None) -> ShadedFrame:
+    """Shade every pixel of ``gbuffer`` over the camera image ``background`` (H, W, 3). Virtual
+    pixels use their object's material (section 5.4.6: Lambert, normalised Blinn-Phong with its
+    diffuse layer, or metal with the rescaled Schlick Fresnel and no diffuse layer), each VAL
+    taken at its centre; ``eye`` (3,) is the camera position. Without materials all is Lambert."""
     mi = mitsuba()
     import drjit as dr
 
@@ -76,6 +92,22 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
     table = device_arrays.floats(maps.frusta_table().ravel())
     real_maps, virtual_maps = device_arrays.floats(_finite(maps.real)), device_arrays.floats(_finite(maps.virtual))
     resolution, bias = maps.resolution, float(maps.bias)
+    materials_data = device_arrays.floats(material_table(materials or []).ravel())
+    object_index = _uints(np.maximum(gbuffer.object.ravel(), 0))
+    camera = [float(v) for v in (np.zeros(3) if eye is None else eye)]
+    m = [dr.gather(mi.Float, materials_data, object_index * 12 + c) for c in range(12)]
+    kind = dr.select(virtual, m[0], 0.0) if materials else mi.Float(0.0)
+    specular, exponent = m[4], m[5]
+    eta, extinction = mi.Vector3f(m[6], m[7], m[8]), mi.Vector3f(m[9], m[10], m[11])
+    wo = dr.normalize(mi.Vector3f(camera[0] - x.x, camera[1] - x.y, camera[2] - x.z))
+
+    def reflectance(wi):
+        """pi f(wi, wo): Lambert's rho, plus the Blinn-Phong lobe, or the metal's F D."""
+        h = dr.normalize(wi + wo)
+        lobe = (exponent + 8.0) / 8.0 * dr.power(dr.maximum(dr.dot(n, h), 0.0), exponent)
+        c = dr.clip(dr.dot(wi, h), 0.0, 1.0)
+        fresnel = ((eta - 1.0) ** 2 + 4.0 * eta * (1.0 - c) ** 5 + extinction**2) / ((eta + 1.0) ** 2 + extinction**2)
+        return dr.select(kind > 1.5, fresnel * lobe, dr.select(kind > 0.5, rho + specular * lobe, rho))
 
     def vec(array, j):
         return mi.Vector3f(*[dr.gather(mi.Float, array, j * 3 + c) for c in range(3)])
@@ -91,7 +123,7 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
         wi = d * dr.rsqrt(dr.maximum(r2, 1e-12))
         cos_i, cos_j = dr.dot(n, wi), -dr.dot(vec(normals, j), wi)
         facing = in_range & (cos_i > 0) & (cos_j > 0)
-        radiance = rho * vec(intensity, j) * (cos_i * cos_j / (dr.pi * r2 + dr.gather(mi.Float, area, j)))
+        radiance = reflectance(wi) * vec(intensity, j) * (cos_i * cos_j / (dr.pi * r2 + dr.gather(mi.Float, area, j)))
         row = [dr.gather(mi.Float, table, j * 16 + k) for k in range(16)]
         lx = row[0] * x.x + row[1] * x.y + row[2] * x.z + row[3]
         ly = row[4] * x.x + row[5] * x.y + row[6] * x.z + row[7]

@@ -20,6 +20,7 @@ import numpy as np
 from rich.table import Table
 
 from arlight.capture import open_capture
+from arlight.core.materials import ObjectMaterial
 from arlight.core.timing import StepTimer
 from arlight.eval.augmentation_metrics import BLUR_PX, augmentation_errors, difference_errors
 from arlight.eval.machine import machine_info
@@ -28,7 +29,7 @@ from arlight.nei.augment_outputs import timing_figures
 from arlight.nei.augmentation import METHODS, Augmenter, AugmentSettings
 from arlight.nei.quality import PRESETS
 from arlight.nei.reconstruction import reconstruct, write_reconstruction
-from arlight.nei.virtual_object import ObjectMaterial, VirtualObject
+from arlight.nei.virtual_object import VirtualObject
 from arlight.world.builtin_scenes import builtin_scene
 from arlight.world.groundtruth import augmentation_truth
 from arlight.world.mitsuba_scene import load_scene_mesh

@@ -5,49 +5,16 @@ with a material, its solid voxelisation, and primary visibility by ray casting t
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 
-from arlight.core import brdf, device_arrays
+from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
 from arlight.core.cameras import PinholeCamera, camera_rays, pixel_grid
+from arlight.core.materials import ObjectMaterial
 from arlight.core.mesh import TriangleMesh
 from arlight.core.pose import invert
 from arlight.nei.object_volume import ObjectVolume
-
-MaterialKind = Literal["lambert", "phong", "metal"]
-
-
-@dataclass(frozen=True)
-class ObjectMaterial:
-    """kind: ``lambert`` (albedo), ``phong`` (normalised Blinn-Phong: albedo is the diffuse part,
-    ``specular`` the glossy one, ``exponent`` its sharpness) or ``metal`` (gold by default:
-    complex index ``eta`` + i ``k`` per RGB channel, rescaled Schlick Fresnel)."""
-
-    kind: MaterialKind = "lambert"
-    albedo: tuple[float, float, float] = (0.7, 0.7, 0.7)
-    specular: float = 0.2
-    exponent: float = 64.0
-    eta: tuple[float, float, float] = (0.17, 0.42, 1.37)
-    k: tuple[float, float, float] = (3.2, 2.4, 1.8)
-
-    def brdf(self):
-        if self.kind == "lambert":
-            return brdf.Lambert(self.albedo)
-        if self.kind == "phong":
-            return brdf.BlinnPhong(specular=self.specular, exponent=self.exponent, diffuse=self.albedo)
-        if self.kind == "metal":
-            return brdf.Metal(self.eta, self.k, self.exponent)
-        raise ValueError(f"unknown material {self.kind!r}: use lambert, phong or metal")
-
-    @property
-    def bounce_albedo(self) -> np.ndarray:
-        """The colour a diffuse stand-in reflects in secondary bounces (section 7.4.4: the object
-        is taken as diffuse there): the albedo, or a metal's reflectance at normal incidence."""
-        if self.kind == "metal":
-            return brdf.rescaled_schlick_fresnel(np.ones(1), self.eta, self.k)[0]
-        return np.asarray(self.albedo, np.float64) + (self.specular if self.kind == "phong" else 0.0)
 
 
 @dataclass
