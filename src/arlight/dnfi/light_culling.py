@@ -188,60 +188,76 @@ def tll_ranges(grid: TileGrid, camera: PinholeCamera, world_from_camera: np.ndar
                frusta: list[LightFrustum], candidates: np.ndarray, near: float = 1e-3) -> tuple[np.ndarray, ...]:
     """Depth range (tiles, M) z_start, z_end of the light frustum inside each tile's pyramid
     (camera at its apex, z > ``near``), for the (tile, light) pairs in ``candidates`` (bool);
-    (inf, -inf) where they do not meet. The range is exact: the extreme depths of a convex
-    intersection lie on its vertices, which are the light frustum's corners inside the
-    pyramid, its edges crossing the pyramid's faces, the pyramid's edges crossing its faces, and
-    the pyramid's near corners (when the camera is inside the light frustum)."""
+    (inf, -inf) where they do not meet. One Dr.Jit kernel, one lane per pair. The range is
+    exact: the extreme depths of a convex intersection lie on its vertices, which are the light
+    frustum's corners inside the pyramid, its edges crossing the pyramid's faces, the pyramid's
+    edges crossing its faces, and the pyramid's near corners (when the camera is inside the
+    light frustum)."""
+    mi = mitsuba()
+    import drjit as dr
+
     tiles, lights = candidates.shape
-    rays = grid.corner_rays(camera)  # (T, 4, 3), camera space
-    # the pyramid's 4 side planes through the camera: inward normals n with n.x >= 0
-    side = np.cross(rays, np.roll(rays, -1, axis=1))
-    centre_ray = rays.mean(axis=1, keepdims=True)
-    side *= np.sign(np.sum(side * centre_ray, axis=2, keepdims=True))
-    camera_from_world = np.linalg.inv(world_from_camera)
     z_start = np.full((tiles, lights), np.inf)
     z_end = np.full((tiles, lights), -np.inf)
+    everywhere = np.array([f.everywhere for f in frusta], bool)
+    z_start[:, everywhere], z_end[:, everywhere] = np.where(candidates[:, everywhere], 0.0, np.inf), np.where(
+        candidates[:, everywhere], np.inf, -np.inf)
+    pair_tile, pair_light = np.nonzero(candidates & ~everywhere[None, :])
+    if len(pair_tile) == 0:
+        return z_start, z_end
+    camera_from_world = np.linalg.inv(world_from_camera)
+    table = np.zeros((lights, 48))
     for j, frustum in enumerate(frusta):
-        chosen = np.flatnonzero(candidates[:, j])
-        if len(chosen) == 0:
-            continue
         if frustum.everywhere:
-            z_start[chosen, j], z_end[chosen, j] = 0.0, np.inf
             continue
-        corners = frustum.corners() @ camera_from_world[:3, :3].T + camera_from_world[:3, 3]  # (8, 3)
+        corners = frustum.corners() @ camera_from_world[:3, :3].T + camera_from_world[:3, 3]
         planes = _frustum_planes(frustum)
         planes_cam = np.concatenate([planes[:, :3] @ world_from_camera[:3, :3],
                                      (planes[:, :3] @ world_from_camera[:3, 3] + planes[:, 3])[:, None]], axis=1)
-        sides = side[chosen]  # (C, 4, 3)
-        tile_planes = np.concatenate([np.concatenate([sides, np.zeros((len(chosen), 4, 1))], axis=2),
-                                      np.broadcast_to([0.0, 0.0, 1.0, -near], (len(chosen), 1, 4))], axis=1)
-        # candidates 1: the light frustum's corners
-        points = [np.broadcast_to(corners, (len(chosen), 8, 3))]
-        # candidates 2: its edges crossing the tile's planes
-        a, b = corners[FRUSTUM_EDGES[:, 0]], corners[FRUSTUM_EDGES[:, 1]]  # (12, 3)
-        da = np.einsum("cpk,ek->cpe", tile_planes[..., :3], a) + tile_planes[..., 3:4]
-        db = np.einsum("cpk,ek->cpe", tile_planes[..., :3], b) + tile_planes[..., 3:4]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = np.clip(da / (da - db), 0.0, 1.0)
-        points.append((a[None, None] + t[..., None] * (b - a)[None, None]).reshape(len(chosen), -1, 3))
-        # candidates 3: the pyramid's edges (corner rays from the camera) crossing its faces
-        dn = np.einsum("pk,cek->cep", planes_cam[:, :3], rays[chosen])  # (C, 4, 6)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s = np.where(np.abs(dn) > 1e-12, -planes_cam[None, None, :, 3] / dn, -1.0)
-        s = np.where(s > 0, s, 0.0)
-        points.append((rays[chosen][:, :, None, :] * s[..., None]).reshape(len(chosen), -1, 3))
-        # candidates 4: the pyramid's corners on its near plane (a camera inside the light frustum)
-        points.append(rays[chosen] * near)
-        points = np.concatenate(points, axis=1)  # (C, K, 3)
-        tolerance = 1e-6 * (1.0 + np.abs(points).max())
-        inside_tile = np.all(np.einsum("cpk,cqk->cqp", tile_planes[..., :3], points) + tile_planes[:, None, :, 3]
-                             >= -tolerance, axis=2)
-        world = points @ world_from_camera[:3, :3].T + world_from_camera[:3, 3]
-        inside_light = np.all(world @ planes[:, :3].T + planes[:, 3] >= -tolerance, axis=2)
-        valid = inside_tile & inside_light
-        z = points[..., 2]
-        z_start[chosen, j] = np.where(valid, z, np.inf).min(axis=1)
-        z_end[chosen, j] = np.where(valid, z, -np.inf).max(axis=1)
+        table[j] = np.concatenate([corners.ravel(), planes_cam.ravel()])
+    rays = grid.corner_rays(camera)  # (T, 4, 3), camera space, z = 1
+    tile_index = mi.UInt32(np.ascontiguousarray(pair_tile, np.uint32))
+    light_index = mi.UInt32(np.ascontiguousarray(pair_light, np.uint32))
+    ray_data, light_data = device_arrays.floats(rays.ravel()), device_arrays.floats(table.ravel())
+    ray = [mi.Vector3f(*[dr.gather(mi.Float, ray_data, tile_index * 12 + r * 3 + c) for c in range(3)])
+           for r in range(4)]
+    centre = (ray[0] + ray[1] + ray[2] + ray[3]) * 0.25
+    sides = []
+    for r in range(4):
+        normal = dr.cross(ray[r], ray[(r + 1) % 4])
+        sides.append(dr.select(dr.dot(normal, centre) < 0, -normal, normal))
+    corner = [mi.Vector3f(*[dr.gather(mi.Float, light_data, light_index * 48 + k * 3 + c) for c in range(3)])
+              for k in range(8)]
+    plane = [[dr.gather(mi.Float, light_data, light_index * 48 + 24 + f * 4 + c) for c in range(4)] for f in range(6)]
+    # tile planes as (normal, offset): four sides through the camera, then z >= near
+    tile_planes = [(side, 0.0) for side in sides] + [(mi.Vector3f(0.0, 0.0, 1.0), -near)]
+    low, high = dr.full(mi.Float, np.inf, len(pair_tile)), dr.full(mi.Float, -np.inf, len(pair_tile))
+
+    def consider(point, low, high):
+        scale = 1e-5 * (1.0 + dr.abs(point.z))
+        inside = mi.Bool(True)
+        for normal, offset in tile_planes:
+            inside &= dr.dot(normal, point) + offset >= -scale
+        for a, b, c, d in plane:
+            inside &= a * point.x + b * point.y + c * point.z + d >= -scale
+        return dr.select(inside, dr.minimum(low, point.z), low), dr.select(inside, dr.maximum(high, point.z), high)
+
+    for point in corner:
+        low, high = consider(point, low, high)
+    for a, b in FRUSTUM_EDGES:
+        for normal, offset in tile_planes:
+            da, db = dr.dot(normal, corner[a]) + offset, dr.dot(normal, corner[b]) + offset
+            t = dr.clip(da / dr.select(dr.abs(da - db) > 1e-12, da - db, 1e-12), 0.0, 1.0)
+            low, high = consider(dr.lerp(corner[a], corner[b], t), low, high)
+    for r in range(4):
+        for a, b, c, d in plane:
+            denominator = a * ray[r].x + b * ray[r].y + c * ray[r].z
+            t = -d / dr.select(dr.abs(denominator) > 1e-12, denominator, 1e-12)
+            low, high = consider(ray[r] * dr.maximum(t, 0.0), low, high)
+        low, high = consider(ray[r] * near, low, high)
+    dr.eval(low, high)
+    z_start[pair_tile, pair_light] = np.asarray(low)
+    z_end[pair_tile, pair_light] = np.asarray(high)
     return z_start, z_end
 
 
