@@ -202,3 +202,23 @@ def test_glossy_and_metal_objects_reflect_each_val_by_their_brdf(material):
                                                                                                model.area[j]))[:, None],
                              0.0)
     np.testing.assert_allclose(shaded, expected, rtol=2e-3, atol=1e-5)
+
+
+def test_transparent_objects_blend_between_nothing_and_opaque():
+    """Forward-shaded, alpha-blended objects: nearly opaque they give the deferred image, nearly
+    clear the camera image (their shadows scale with alpha too)."""
+    scene, base_dir = builtin_scene("cornell")
+    camera = pinhole_for(96, 54, 60.0)
+    obj = scene.virtual_objects[0]
+    pose = look_at(np.array([2.2, 0.9, 2.1]), np.array(obj.position) + [0, 0.2, 0])
+    model = synthetic_model(12, seed=4)
+    images = {}
+    for alpha in (1.0, 1.0 - 1e-6, 1e-6):
+        renderer = ClientRenderer(scene, base_dir, camera, ClientSettings(tile=8, background_spp=2, alpha=alpha,
+                                                                           shadow_resolution=64, slices_per_frame=None))
+        frame = renderer.render(model, pose, "npc")
+        images[alpha], background = frame.shaded.radiance, frame.background
+    opaque = images[1.0]
+    assert np.abs(images[1.0 - 1e-6] - opaque).max() <= 1e-3 * max(opaque.max(), 1.0)
+    assert np.abs(images[1e-6] - background).max() <= 1e-3 * max(opaque.max(), 1.0)
+    assert np.abs(opaque - background).max() > 0.01

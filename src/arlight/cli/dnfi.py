@@ -81,6 +81,8 @@ def render_command(
     resolution: str = typer.Option("960x540", help="Client image WIDTHxHEIGHT."),
     tile: int = typer.Option(16, min=8, max=32, help="Tile size in pixels."),
     material: str = typer.Option("lambert", help="Virtual objects' BRDF: lambert, phong or metal (thesis 5.4.6)."),
+    alpha: float = typer.Option(1.0, min=0.0, max=1.0,
+                                help="Virtual objects' opacity; below 1 they are forward-shaded and alpha-blended."),
     out: Path = typer.Option(..., "--out", help="Output folder (frames/, timing.json)."),
 ) -> None:
     """Render a client's augmented frames from a LightModel stream."""
@@ -98,7 +100,7 @@ def render_command(
         camera = pinhole_for(width, height, world.view.fov_y_deg)
         if material not in KINDS:
             raise typer.BadParameter(f"{material!r}: use {', '.join(KINDS)}", param_hint="--material")
-        renderer = ClientRenderer(world, base_dir, camera, ClientSettings(culling=culling, tile=tile,
+        renderer = ClientRenderer(world, base_dir, camera, ClientSettings(culling=culling, tile=tile, alpha=alpha,
                                                                           material=ObjectMaterial(material)))
         poses = camera_path(camera_path_file, renderer, world, frames)
         report = []
@@ -117,8 +119,9 @@ def render_command(
         console.print(f"[red]error:[/red] {error}")
         raise typer.Exit(1) from error
     medians = renderer.timer.medians_ms()
+    steps = {k: medians[k] for k in (*CLIENT_STEPS, "transparent") if k in medians}
     (out / "timing.json").write_text(json.dumps({
-        "steps_ms": {k: medians[k] for k in CLIENT_STEPS}, "frame_ms": sum(medians[k] for k in CLIENT_STEPS),
+        "steps_ms": steps, "frame_ms": sum(steps.values()), "alpha": alpha, "material": material,
         "culling": culling, "tile": tile, "resolution": [width, height], "lights": models[-1].count,
         "frames": report}, indent=1))
     console.print(renderer.timer.table(f"client, {culling} culling"))

@@ -72,18 +72,20 @@ def virtual_scene(objects: list[ClientObject]):
 
 
 def client_gbuffer(world_from_camera: np.ndarray, camera_directions: np.ndarray, shape: tuple[int, int], scene,
-                   virtual_shapes: list, objects: list[ClientObject], radiance_sh: np.ndarray) -> ClientGBuffer:
-    """One ray cast per pixel into ``scene`` (the world's real and virtual shapes, Mitsuba), the
-    virtual ones being ``virtual_shapes[k]`` for ``objects[k]`` with the light model's radiance
-    SH ``radiance_sh[k]``. camera_directions: (H W, 3) unit rays in camera space (row-major);
-    shape: (H, W). Everything per pixel runs in one Dr.Jit kernel."""
+                   virtual_shapes: list, objects: list[ClientObject], radiance_sh: np.ndarray,
+                   start: np.ndarray | None = None) -> ClientGBuffer:
+    """One ray cast per pixel into ``scene`` (Mitsuba), whose virtual shapes are
+    ``virtual_shapes[k]`` for ``objects[k]`` with the light model's radiance SH
+    ``radiance_sh[k]``. camera_directions: (H W, 3) unit rays in camera space (row-major);
+    shape: (H, W); start: (H W,) metres along each ray where it starts (the next layer behind
+    a surface), or None. Everything per pixel runs in one Dr.Jit kernel."""
     mi = mitsuba()
     import drjit as dr
 
     directions = device_arrays.vectors(camera_directions @ world_from_camera[:3, :3].T)
     forward = [float(v) for v in world_from_camera[:3, 2]]
     origin = mi.Point3f(*[float(v) for v in world_from_camera[:3, 3]])
-    rays = mi.Ray3f(origin, directions)
+    rays = mi.Ray3f(origin if start is None else origin + directions * device_arrays.floats(start), directions)
     hit = scene.ray_intersect_preliminary(rays)
     si = hit.compute_surface_interaction(rays)
     found = si.is_valid()
@@ -91,7 +93,7 @@ def client_gbuffer(world_from_camera: np.ndarray, camera_directions: np.ndarray,
     normal = dr.select(dr.dot(si.sh_frame.n, directions) > 0, -si.sh_frame.n, si.sh_frame.n)
     reflectance = mi.Vector3f(si.bsdf().eval_diffuse_reflectance(si))
     indirect = dr.zeros(mi.Vector3f, dr.width(directions))
-    virtual = mi.Bool(False)
+    virtual = dr.full(mi.Bool, False, dr.width(directions))
     index = dr.full(mi.Int32, -1, dr.width(directions))
     for k, (obj, mesh_shape) in enumerate(zip(objects, virtual_shapes)):
         mine = found & (hit.shape == mi.ShapePtr(mesh_shape))

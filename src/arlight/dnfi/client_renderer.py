@@ -34,10 +34,15 @@ class ClientSettings:
     slices_per_frame: shadow-map slices of each kind updated per frame (None: all);
     prt_resolution: cube-map texels per side of the PRT precomputation; background_spp:
     samples per pixel of the simulated camera image; material: the virtual objects' BRDF (its
-    albedo comes from the scene)."""
+    albedo comes from the scene); alpha: their opacity: below 1 they are drawn by tiled forward
+    shading with the tiled light lists, up to ``layers`` surfaces deep, alpha-blended back to
+    front over the deferred image of the real scene (thesis sections 6.3.4 and 6.4.2), and their
+    shadows on real surfaces are scaled by alpha."""
 
     culling: Strategy = "npc"
     material: ObjectMaterial = ObjectMaterial()
+    alpha: float = 1.0
+    layers: int = 4
     tile: int = 16
     shadow_resolution: int = 128
     slices_per_frame: int | None = 1
@@ -69,9 +74,12 @@ class ClientRenderer:
         if not self.objects:
             raise ValueError(f"scene {scene.name!r} has no virtual objects to render")
         self._scenes = [virtual_scene([o]) for o in self.objects]
-        self._scene = self.world.mitsuba_scene("real+virtual")
+        self.transparent = settings.alpha < 1.0
+        self._scene = self.world.mitsuba_scene("real" if self.transparent else "real+virtual")
         by_id = {shape.id(): shape for shape in self._scene.shapes()}
-        self._virtual_shapes = [by_id[o.name] for o in scene.virtual_objects]
+        self._virtual_shapes = [] if self.transparent else [by_id[o.name] for o in scene.virtual_objects]
+        self._objects_scene = virtual_scene(self.objects)
+        self._object_shapes = list(self._objects_scene.shapes())  # in object order
         _, self._directions, _ = camera_rays(camera, np.eye(4), pixel_grid(camera.width, camera.height))
         low, high = np.asarray(scene.room_min), np.asarray(scene.room_max)
         room = np.array([[x, y, z] for x in (low[0], high[0]) for y in (low[1], high[1]) for z in (low[2], high[2])])
@@ -115,9 +123,45 @@ class ClientRenderer:
             grid = TileGrid.from_depth(gbuffer.depth, self.settings.tile)
             lists = cull(culling or self.settings.culling, grid, self.camera, world_from_camera,
                          model.positions.astype(np.float64), model.normals.astype(np.float64), self.maps.frusta)
+        materials, eye = [o.material for o in self.objects], world_from_camera[:3, 3]
         with self.timer.step("shading"):
-            return shade(gbuffer, background, model, self.maps, grid, lists, [o.material for o in self.objects],
-                         world_from_camera[:3, 3])
+            opaque = shade(gbuffer, background, model, self.maps, grid, lists, materials, eye, self.settings.alpha)
+        if not self.transparent:
+            return opaque
+        with self.timer.step("transparent"):
+            return self._blend_transparent(opaque, gbuffer, model, world_from_camera, materials)
+
+    def _blend_transparent(self, opaque: ShadedFrame, gbuffer: ClientGBuffer, model: LightModel,
+                           world_from_camera: np.ndarray, materials: list[ObjectMaterial]) -> ShadedFrame:
+        """Forward-shade the transparent objects' layers (front to back by repeated ray casting)
+        with the tiled light lists, and alpha-blend them back to front over ``opaque``."""
+        shape = gbuffer.depth.shape
+        layers, start = [], np.zeros(gbuffer.depth.size)
+        for _ in range(self.settings.layers):
+            layer = client_gbuffer(world_from_camera, self._directions, shape, self._objects_scene,
+                                   self._object_shapes, self.objects, model.sh, start)
+            layer.depth = np.where(layer.depth < gbuffer.depth, layer.depth, np.inf).astype(np.float32)
+            if not np.isfinite(layer.depth).any():
+                break
+            layers.append(layer)
+            distance = layer.depth.ravel() / self._directions[:, 2]
+            start = np.where(np.isfinite(distance), distance + 1e-4, 1e9)
+        if not layers:
+            return opaque
+        nearest = np.minimum(gbuffer.depth, layers[0].depth)
+        grid = TileGrid.from_depth(nearest, self.settings.tile)
+        lists = cull("tll", grid, self.camera, world_from_camera, model.positions.astype(np.float64),
+                     model.normals.astype(np.float64), self.maps.frusta)
+        radiance = opaque.radiance.copy()
+        alpha = self.settings.alpha
+        evaluated, tests = opaque.evaluated, opaque.visibility_tests
+        for layer in reversed(layers):
+            shaded = shade(layer, np.zeros_like(radiance), model, self.maps, grid, lists, materials,
+                           world_from_camera[:3, 3])
+            covered = np.isfinite(layer.depth)[..., None]
+            radiance = np.where(covered, alpha * shaded.radiance + (1.0 - alpha) * radiance, radiance)
+            evaluated, tests = evaluated + shaded.evaluated, tests + shaded.visibility_tests
+        return ShadedFrame(radiance.astype(np.float32), evaluated, tests)
 
     def render(self, model: LightModel, world_from_camera: np.ndarray, culling: Strategy | None = None) -> ClientFrame:
         """Render one frame with ``model``."""

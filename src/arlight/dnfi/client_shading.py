@@ -62,11 +62,13 @@ def material_table(materials: list[ObjectMaterial]) -> np.ndarray:
 
 
 def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, maps: ShadowMaps, grid: TileGrid,
-          lists: LightLists, materials: list[ObjectMaterial] | None = None, eye: np.ndarray | None = None) -> ShadedFrame:
+          lists: LightLists, materials: list[ObjectMaterial] | None = None, eye: np.ndarray | None = None,
+          shadow_strength: float = 1.0) -> ShadedFrame:
     """Shade every pixel of ``gbuffer`` over the camera image ``background`` (H, W, 3). Virtual
     pixels use their object's material (section 5.4.6: Lambert, normalised Blinn-Phong with its
     diffuse layer, or metal with the rescaled Schlick Fresnel and no diffuse layer), each VAL
-    taken at its centre; ``eye`` (3,) is the camera position. Without materials all is Lambert."""
+    taken at its centre; ``eye`` (3,) is the camera position. Without materials all is Lambert.
+    shadow_strength: the virtual objects' opacity, scaling the light they take from real pixels."""
     mi = mitsuba()
     import drjit as dr
 
@@ -138,7 +140,8 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
         lit_real = ~lookup | (lz <= dr.gather(mi.Float, real_maps, texel, lookup) * (1.0 + bias))
         lit_virtual = ~lookup | (lz <= dr.gather(mi.Float, virtual_maps, texel, lookup) * (1.0 + bias))
         real_visible, virtual_visible = mi.Float(lit_real), mi.Float(lit_virtual)
-        factor = dr.select(virtual, real_visible * virtual_visible, -real_visible * (1.0 - virtual_visible))
+        factor = dr.select(virtual, real_visible * virtual_visible,
+                           -shadow_strength * real_visible * (1.0 - virtual_visible))
         total = total + dr.select(facing, radiance * factor, 0.0)
         return i + 1, stop, total, tests + mi.UInt32(facing)
 
