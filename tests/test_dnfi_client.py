@@ -222,3 +222,26 @@ def test_transparent_objects_blend_between_nothing_and_opaque():
     assert np.abs(images[1.0 - 1e-6] - opaque).max() <= 1e-3 * max(opaque.max(), 1.0)
     assert np.abs(images[1e-6] - background).max() <= 1e-3 * max(opaque.max(), 1.0)
     assert np.abs(opaque - background).max() > 0.01
+
+
+def test_glass_of_index_one_without_absorption_is_invisible_where_it_faces_the_camera():
+    """With ior 1 nothing bends or reflects (Schlick's f vanishes facing the camera) and nothing
+    is absorbed: eq. 5.12 gives the camera image back; a real glass does not."""
+    scene, base_dir = builtin_scene("cornell")
+    camera = pinhole_for(96, 54, 60.0)
+    obj = scene.virtual_objects[0]
+    pose = look_at(np.array([2.2, 0.9, 2.1]), np.array(obj.position) + [0, 0.2, 0])
+    empty = LightModel(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), sh=np.zeros((1, 9, 3)))
+    results = {}
+    for ior, absorption in ((1.0, (0.0, 0.0, 0.0)), (1.5, (2.0, 2.0, 2.0))):
+        material = ObjectMaterial("glass", ior=ior, absorption=absorption)
+        renderer = ClientRenderer(scene, base_dir, camera, ClientSettings(tile=8, background_spp=2, material=material))
+        frame = renderer.render(empty, pose)
+        to_camera = pose[:3, 3] - frame.gbuffer.position
+        to_camera /= np.linalg.norm(to_camera, axis=2, keepdims=True)
+        facing = frame.gbuffer.virtual & (np.sum(frame.gbuffer.normal * to_camera, axis=2) > 0.9)
+        assert facing.sum() > 10
+        results[ior] = np.abs(frame.shaded.radiance[facing] - frame.background[facing]).max()
+        scale = frame.background[facing].max()
+    assert results[1.0] <= 1e-4 * scale
+    assert results[1.5] > 0.05 * scale

@@ -80,7 +80,7 @@ def render_command(
     culling: str = typer.Option("npc", help=f"Light culling: {', '.join(STRATEGIES)}."),
     resolution: str = typer.Option("960x540", help="Client image WIDTHxHEIGHT."),
     tile: int = typer.Option(16, min=8, max=32, help="Tile size in pixels."),
-    material: str = typer.Option("lambert", help="Virtual objects' BRDF: lambert, phong or metal (thesis 5.4.6)."),
+    material: str = typer.Option("lambert", help="Virtual objects' material: lambert, phong, metal or glass (thesis 5.4.6)."),
     alpha: float = typer.Option(1.0, min=0.0, max=1.0,
                                 help="Virtual objects' opacity; below 1 they are forward-shaded and alpha-blended."),
     out: Path = typer.Option(..., "--out", help="Output folder (frames/, timing.json)."),

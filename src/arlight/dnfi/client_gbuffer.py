@@ -35,8 +35,10 @@ class ClientObject:
 
     @property
     def diffuse(self) -> np.ndarray:
-        """The diffuse albedo PRT lights (3,): none for a metal (thesis section 5.4.6)."""
-        return np.zeros(3) if self.material.kind == "metal" else np.asarray(self.material.albedo, np.float64)
+        """The diffuse albedo PRT lights (3,): none for metal and glass (thesis section 5.4.6)."""
+        if self.material.kind in ("metal", "glass"):
+            return np.zeros(3)
+        return np.asarray(self.material.albedo, np.float64)
 
     def box_corners(self) -> np.ndarray:
         """The 8 corners of its world-space bounding box: (8, 3)."""

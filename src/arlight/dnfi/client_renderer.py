@@ -18,6 +18,7 @@ from arlight.core.materials import ObjectMaterial
 from arlight.core.timing import StepTimer
 from arlight.dnfi.client_gbuffer import ClientGBuffer, ClientObject, client_gbuffer, virtual_scene
 from arlight.dnfi.client_shading import ShadedFrame, shade
+from arlight.dnfi.glass import compose_glass
 from arlight.dnfi.light_culling import Strategy, TileGrid, cull
 from arlight.dnfi.light_model import LightModel
 from arlight.dnfi.shadow_maps import ShadowMaps
@@ -126,10 +127,30 @@ class ClientRenderer:
         materials, eye = [o.material for o in self.objects], world_from_camera[:3, 3]
         with self.timer.step("shading"):
             opaque = shade(gbuffer, background, model, self.maps, grid, lists, materials, eye, self.settings.alpha)
+        glass = [k for k, m in enumerate(materials) if m.kind == "glass"]
+        if glass and not self.transparent:
+            with self.timer.step("glass"):
+                opaque.radiance = self._glass(opaque.radiance, background, gbuffer, model, world_from_camera, glass)
         if not self.transparent:
             return opaque
         with self.timer.step("transparent"):
             return self._blend_transparent(opaque, gbuffer, model, world_from_camera, materials)
+
+    def _glass(self, shaded: np.ndarray, background: np.ndarray, gbuffer: ClientGBuffer, model: LightModel,
+               world_from_camera: np.ndarray, glass: list[int]) -> np.ndarray:
+        """Eq. 5.12 on the pixels of glass objects; their thickness from a second ray cast that
+        starts just behind the front surface."""
+        front = gbuffer.depth.ravel() / self._directions[:, 2]
+        start = np.where(np.isfinite(front), front + 1e-4, 1e9)
+        back = client_gbuffer(world_from_camera, self._directions, gbuffer.depth.shape, self._objects_scene,
+                              self._object_shapes, self.objects, model.sh, start)
+        thickness = np.where(np.isfinite(back.depth), back.depth - gbuffer.depth, 0.0) / self._directions[:, 2].reshape(
+            gbuffer.depth.shape)
+        for k in glass:
+            mask = gbuffer.object == k
+            shaded = compose_glass(shaded, background, mask, gbuffer.position, gbuffer.normal, thickness,
+                                   self.objects[k].material, self.camera, world_from_camera)
+        return shaded
 
     def _blend_transparent(self, opaque: ShadedFrame, gbuffer: ClientGBuffer, model: LightModel,
                            world_from_camera: np.ndarray, materials: list[ObjectMaterial]) -> ShadedFrame:

@@ -50,14 +50,16 @@ def _finite(depth_maps: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(depth_maps), depth_maps, 3.0e38).ravel()
 
 
-KINDS = {"lambert": 0, "phong": 1, "metal": 2}
+KINDS = {"lambert": 0, "phong": 1, "metal": 2, "glass": 3}
 
 
 def material_table(materials: list[ObjectMaterial]) -> np.ndarray:
-    """Per object: kind, diffuse albedo (3), specular, exponent, eta (3), k (3): (K, 12) float32."""
+    """Per object: kind, diffuse albedo (3), specular, exponent, eta (3), k (3): (K, 12) float32
+    (glass: its VAL highlights only, a specular lobe of weight 1 and no diffuse layer)."""
     table = np.zeros((max(len(materials), 1), 12), np.float32)
     for k, m in enumerate(materials):
-        table[k] = (KINDS[m.kind], *m.albedo, m.specular, m.exponent, *m.eta, *m.k)
+        specular = 1.0 if m.kind == "glass" else m.specular
+        table[k] = (KINDS[m.kind], *m.albedo, specular, m.exponent, *m.eta, *m.k)
     return table
 
 
@@ -104,12 +106,13 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
     wo = dr.normalize(mi.Vector3f(camera[0] - x.x, camera[1] - x.y, camera[2] - x.z))
 
     def reflectance(wi):
-        """pi f(wi, wo): Lambert's rho, plus the Blinn-Phong lobe, or the metal's F D."""
+        """pi f(wi, wo): Lambert's rho, plus the Blinn-Phong lobe, or the metal's F D, or glass's lobe."""
         h = dr.normalize(wi + wo)
         lobe = (exponent + 8.0) / 8.0 * dr.power(dr.maximum(dr.dot(n, h), 0.0), exponent)
         c = dr.clip(dr.dot(wi, h), 0.0, 1.0)
         fresnel = ((eta - 1.0) ** 2 + 4.0 * eta * (1.0 - c) ** 5 + extinction**2) / ((eta + 1.0) ** 2 + extinction**2)
-        return dr.select(kind > 1.5, fresnel * lobe, dr.select(kind > 0.5, rho + specular * lobe, rho))
+        return dr.select(kind > 2.5, specular * lobe, dr.select(kind > 1.5, fresnel * lobe,
+                                                               dr.select(kind > 0.5, rho + specular * lobe, rho)))
 
     def vec(array, j):
         return mi.Vector3f(*[dr.gather(mi.Float, array, j * 3 + c) for c in range(3)])
