@@ -64,3 +64,18 @@ def test_stanford_bunny_loads():
     mesh = load_mesh(require_shared("meshes/bun_zipper_res4.ply"))
     assert len(mesh.faces) > 900 and mesh.normals is not None
     assert np.all(np.ptp(mesh.bounds, axis=0) < 0.2)  # the scan is in metres, about 15 cm across
+
+
+def test_placement_turns_the_object_up_to_a_given_direction():
+    from arlight.core.mesh import rotation_between
+
+    tall = TriangleMesh.from_trimesh(trimesh.creation.box(extents=(0.2, 1.0, 0.2)))
+    hanging = tall.placed((0.0, 0.0, 0.0), up=(0.0, -1.0, 0.0))  # a y-down world, as 7-Scenes'
+    np.testing.assert_allclose(hanging.bounds, [[-0.1, -1.0, -0.1], [0.1, 0.0, 0.1]], atol=1e-6)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        a, b = rng.normal(size=3), rng.normal(size=3)
+        r = rotation_between(a, b)
+        np.testing.assert_allclose(r @ (a / np.linalg.norm(a)), b / np.linalg.norm(b), atol=1e-9)
+        np.testing.assert_allclose(r @ r.T, np.eye(3), atol=1e-9)
+        assert np.linalg.det(r) == pytest.approx(1.0)

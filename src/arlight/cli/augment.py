@@ -29,7 +29,8 @@ def augment(
                                help="Mesh (OBJ, PLY, STL, glTF/GLB), shared:REL, or builtin:object."),
     at: str = typer.Option(..., "--at", help="X,Y,Z metres: where the bottom centre of the object goes."),
     scale: float = typer.Option(1.0, min=1e-6, help="Uniform scale of the mesh."),
-    rotate_y: float = typer.Option(0.0, "--rotate-y", help="Rotation about +y, degrees."),
+    rotate_y: float = typer.Option(0.0, "--rotate-y", help="Rotation about the object's up axis, degrees."),
+    up: str = typer.Option("0,1,0", help="X,Y,Z: the capture's up direction (7-Scenes: 0,-1,0)."),
     method: str = typer.Option("dit", help=f"Environment representation: {', '.join(METHODS)}."),
     quality: str = typer.Option("med", help=f"Preset of thesis section 7.6.4: {', '.join(PRESETS)}."),
     progressive: int = typer.Option(1, min=1, help="Passes averaged per frame (new seeds, sub-pixel jitter)."),
@@ -53,7 +54,7 @@ def augment(
             stored.capture = capture
         mesh = load_scene_mesh(object, Path.cwd())
         obj = VirtualObject(mesh, vector3(at), scale, rotate_y, ObjectMaterial(material, vector3(albedo)),
-                            chosen.object_volume)
+                            chosen.object_volume, vector3(up))
         if obj.volume.boundary_edges:
             console.print(f"[yellow]note:[/yellow] {object} is not watertight ({obj.volume.boundary_edges} open "
                           f"edges); inside votes disagree for {obj.volume.disagreement:.1%} of its voxels")

@@ -18,14 +18,16 @@ def capture(
     input: Path = typer.Argument(..., help="Capture folder (or transforms.json / capture.json)."),
     out: Path = typer.Option(..., "--out", help="Reconstruction folder."),
     format: str = typer.Option("auto", help="auto, arlight, tum, 7scenes or nerfstudio."),
-    gbuffer: str = typer.Option("320x180", help="G-buffer WIDTHxHEIGHT."),
+    gbuffer: str = typer.Option("auto", help="G-buffer WIDTHxHEIGHT; auto: 320 wide, the camera's aspect."),
     corrected: bool = typer.Option(False, help="Also write the compensated HDR frames (EXR)."),
 ) -> None:
     """Run the acquisition pipeline over INPUT and write points.ply, compensation.json, timing.json."""
     console = Console()
     try:
         cap = open_capture(input, format)
-        settings = AcquisitionSettings(gbuffer=parse_resolution(gbuffer))
+        size = (320, round(320 * cap.camera.height / cap.camera.width)) if gbuffer == "auto" else \
+            parse_resolution(gbuffer)
+        settings = AcquisitionSettings(gbuffer=size)
         with progress_bar(console, "capturing the environment", len(cap)) as advance:
             result = reconstruct(cap, settings, on_frame=advance,
                                  on_result=corrected_frame_writer(out) if corrected else None)

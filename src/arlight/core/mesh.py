@@ -13,6 +13,21 @@ class MeshError(ValueError):
     """A mesh file could not be read or holds no usable triangles; the message names the file."""
 
 
+def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The smallest rotation (3, 3) turning direction ``a`` (3,) into ``b`` (3,) (Rodrigues)."""
+    a, b = a / np.linalg.norm(a), b / np.linalg.norm(b)
+    axis, cos = np.cross(a, b), float(np.dot(a, b))
+    if np.linalg.norm(axis) < 1e-12:
+        if cos > 0:
+            return np.eye(3)
+        helper = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
+        axis = np.cross(a, helper)
+        axis /= np.linalg.norm(axis)
+        return 2.0 * np.outer(axis, axis) - np.eye(3)  # a half turn about an axis normal to a
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + k + k @ k / (1.0 + cos)
+
+
 @dataclass(frozen=True)
 class TriangleMesh:
     """An indexed triangle mesh.
@@ -55,21 +70,26 @@ class TriangleMesh:
         faces = self.faces if np.linalg.det(matrix[:3, :3]) > 0 else self.faces[:, ::-1].copy()
         return TriangleMesh(vertices.astype(np.float32), faces, None if normals is None else normals.astype(np.float32))
 
-    def placement(self, position: np.ndarray, scale: float = 1.0, rotate_y_deg: float = 0.0) -> np.ndarray:
+    def placement(self, position: np.ndarray, scale: float = 1.0, rotate_y_deg: float = 0.0,
+                  up: np.ndarray = (0.0, 1.0, 0.0)) -> np.ndarray:
         """The 4x4 transform that moves the bottom centre of the mesh's box to ``position`` (3,),
-        scales it uniformly by ``scale`` and rotates it by ``rotate_y_deg`` about +y."""
+        scales it uniformly by ``scale``, rotates it by ``rotate_y_deg`` about its +y and then
+        turns its +y to the world's ``up`` (3,) about ``position`` (captures whose world is not
+        y-up, such as 7-Scenes with y down)."""
         box = self.bounds
         bottom = np.array([(box[0, 0] + box[1, 0]) / 2, box[0, 1], (box[0, 2] + box[1, 2]) / 2])
         angle = np.radians(rotate_y_deg)
         rotation = np.array([[np.cos(angle), 0, np.sin(angle)], [0, 1, 0], [-np.sin(angle), 0, np.cos(angle)]])
+        rotation = rotation_between(np.array([0.0, 1.0, 0.0]), np.asarray(up, np.float64)) @ rotation
         matrix = np.eye(4)
         matrix[:3, :3] = scale * rotation
         matrix[:3, 3] = np.asarray(position, np.float64) - matrix[:3, :3] @ bottom
         return matrix
 
-    def placed(self, position: np.ndarray, scale: float = 1.0, rotate_y_deg: float = 0.0) -> "TriangleMesh":
+    def placed(self, position: np.ndarray, scale: float = 1.0, rotate_y_deg: float = 0.0,
+               up: np.ndarray = (0.0, 1.0, 0.0)) -> "TriangleMesh":
         """Place the mesh by :meth:`placement`."""
-        return self.transformed(self.placement(position, scale, rotate_y_deg))
+        return self.transformed(self.placement(position, scale, rotate_y_deg, up))
 
     def is_watertight(self) -> bool:
         """Whether every edge is shared by exactly two faces with consistent winding (trimesh)."""

@@ -31,13 +31,15 @@ class PrimaryHits:
 
 class VirtualObject:
     """mesh: in its own frame; placed at ``position`` (bottom centre of its box, metres), scaled,
-    rotated about +y; volume_resolution: voxels (X, Y, Z) of its solid voxelisation."""
+    rotated about its +y, which then points along the world's ``up``; volume_resolution: voxels
+    (X, Y, Z) of its solid voxelisation."""
 
     def __init__(self, mesh: TriangleMesh, position, scale: float = 1.0, rotate_y_deg: float = 0.0,
-                 material: ObjectMaterial = ObjectMaterial(), volume_resolution=(32, 32, 32)) -> None:
+                 material: ObjectMaterial = ObjectMaterial(), volume_resolution=(32, 32, 32),
+                 up=(0.0, 1.0, 0.0)) -> None:
         mi = mitsuba()
         self.material = material
-        self.world_from_object = mesh.placement(position, scale, rotate_y_deg)
+        self.world_from_object = mesh.placement(position, scale, rotate_y_deg, up)
         self.world_mesh = mesh.transformed(self.world_from_object)
         self.volume = ObjectVolume.build(mesh, self.world_from_object, volume_resolution, material.bounce_albedo)
         self._scene = mi.load_dict({"type": "scene", "object": self.world_mesh.to_mitsuba("object")})
