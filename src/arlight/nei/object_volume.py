@@ -116,13 +116,6 @@ class ObjectVolume:
         """The smallest voxel edge in world metres."""
         return float(self.size.min()) * self.scale
 
-    def world_box(self) -> np.ndarray:
-        """The volume's corners in world space: (8, 3)."""
-        high = self.low + self.size * np.array(self.shape)
-        corners = np.array([[x, y, z] for x in (self.low[0], high[0]) for y in (self.low[1], high[1])
-                            for z in (self.low[2], high[2])])
-        return corners @ self.world_from_object[:3, :3].T + self.world_from_object[:3, 3]
-
     def _to_voxels(self, origins, directions):
         """World rays -> origin and direction in level-0 voxel units (t keeps its world meaning)."""
         mi = mitsuba()
