@@ -118,6 +118,8 @@ def test_capture_command_on_a_simulated_capture(tmp_path, monkeypatch):
     frame = open_capture(capture)[2]  # averaged to G-buffer size in linear light, as the pipeline does
     original = linear_to_gamma(cv2.resize(gamma_to_linear(frame.colour_ldr), (64, 36), interpolation=cv2.INTER_AREA))
     assert np.abs(read_image(far / "frames" / "000002.png") - original).max() < 1.5 / 255
+    bad = runner.invoke(app, ["augment", str(recon), "--at", "0,0,0", "--frames", "7", "--out", str(out)])
+    assert bad.exit_code == 1 and "none of the frames" in bad.output
     bad = runner.invoke(app, ["augment", str(tmp_path), "--at", "0,0,0", "--out", str(out)])
     assert bad.exit_code == 1 and "reconstruction.json: missing" in bad.output
     bad = runner.invoke(app, ["augment", str(recon), "--at", "0,0,0", "--method", "nope", "--out", str(out)])

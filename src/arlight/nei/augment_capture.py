@@ -30,6 +30,10 @@ def augment_capture(reconstruction: StoredReconstruction, obj: VirtualObject, se
         writer.write(result)
         if on_frame is not None:
             on_frame(result)
+    if not writer.frames:
+        known = [source.index for source in capture.sources]
+        raise ValueError(f"{capture.root}: none of the frames asked for is in the capture "
+                         f"(its frame indices run from {min(known)} to {max(known)})")
     description = {"method": settings.method, "quality": asdict(settings.quality), "progressive": settings.progressive,
                    "gbuffer": list(settings.acquisition.gbuffer), "object_voxels": list(obj.volume.shape),
                    "mesh_open_edges": obj.volume.boundary_edges, "inside_vote_disagreement": obj.volume.disagreement,
