@@ -111,8 +111,7 @@ def test_unshadowed_shading_is_the_light_models_irradiance(client):
     renderer, pose = client
     model = synthetic_model(12, seed=5)
     gbuffer, background = renderer.prepare(model, pose)
-    renderer.maps.real[:] = np.inf  # nothing casts shadows
-    renderer.maps.virtual[:] = np.inf
+    renderer.maps.clear()  # nothing casts shadows
     shaded = renderer.light(gbuffer, background, model, pose, "none").radiance
     virtual = gbuffer.virtual
     points, normals = gbuffer.position[virtual], gbuffer.normal[virtual]
@@ -176,8 +175,7 @@ def test_glossy_and_metal_objects_reflect_each_val_by_their_brdf(material):
     pose = look_at(eye, np.array(obj.position) + [0, 0.2, 0])
     model = synthetic_model(6, seed=9)
     gbuffer, background = renderer.prepare(model, pose)
-    renderer.maps.real[:] = np.inf
-    renderer.maps.virtual[:] = np.inf
+    renderer.maps.clear()
     shaded = renderer.light(gbuffer, background, model, pose, "none").radiance[gbuffer.virtual]
     x, n = gbuffer.position[gbuffer.virtual].astype(np.float64), gbuffer.normal[gbuffer.virtual].astype(np.float64)
     tangent, bitangent = orthonormal_basis(n)

@@ -45,11 +45,6 @@ def _uints(values: np.ndarray):
                      dr.arange(mi.UInt32, len(values)))
 
 
-def _finite(depth_maps: np.ndarray) -> np.ndarray:
-    """Depth maps flattened, 'nothing hit' (inf) as the largest float32-safe depth."""
-    return np.where(np.isfinite(depth_maps), depth_maps, 3.0e38).ravel()
-
-
 KINDS = {"lambert": 0, "phong": 1, "metal": 2, "glass": 3}
 
 
@@ -94,7 +89,7 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
     intensity = device_arrays.floats(model.intensity.ravel())
     area = device_arrays.floats(model.area)
     table = device_arrays.floats(maps.frusta_table().ravel())
-    real_maps, virtual_maps = device_arrays.floats(_finite(maps.real)), device_arrays.floats(_finite(maps.virtual))
+    real_maps, virtual_maps = maps.device_maps()
     resolution, bias = maps.resolution, float(maps.bias)
     materials_data = device_arrays.floats(material_table(materials or []).ravel())
     object_index = _uints(np.maximum(gbuffer.object.ravel(), 0))

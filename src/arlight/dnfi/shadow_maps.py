@@ -126,6 +126,7 @@ class ShadowMaps:
         self._previous = np.zeros((0, 3))  # positions of the last update
         self._moved_frame = np.zeros(0, np.int64)  # the update in which each light last moved
         self._frame = 0
+        self._device = None  # device copies of the maps, made on demand after each change
 
     def _fit_all(self, positions: np.ndarray) -> None:
         self.frusta = [fit_frustum(p, self.boxes, self.room_corners) for p in positions]
@@ -163,7 +164,24 @@ class ShadowMaps:
                 self.virtual[bounded] = render_depths(frusta, self.virtual_scene, self.resolution, clamp_near=False)
             self.made_at[lights] = positions[lights]
             chosen += lights
+        if chosen or self._device is None or len(self.made_at) * self.resolution**2 != self._device[2]:
+            self._device = None
         return sorted(chosen)
+
+    def clear(self) -> None:
+        """Empty every map: nothing casts a shadow (until lights move and maps are re-rendered)."""
+        self.real[:] = np.inf
+        self.virtual[:] = np.inf
+        self._device = None
+
+    def device_maps(self):
+        """The real and the virtual maps as flat device arrays, 'nothing hit' as 3e38."""
+        if self._device is None:
+            def flat(maps: np.ndarray):
+                return device_arrays.floats(np.where(np.isfinite(maps), maps, 3.0e38).ravel())
+
+            self._device = (flat(self.real), flat(self.virtual), self.real.size)
+        return self._device[0], self._device[1]
 
     def frusta_table(self) -> np.ndarray:
         """Per light: light_from_world's top three rows, tan_half, near, far, everywhere: (M, 16)."""
