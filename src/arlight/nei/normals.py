@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
 from arlight.core.cameras import PinholeCamera
 
@@ -76,13 +77,18 @@ def bin_samples(camera: PinholeCamera, samples: np.ndarray, settings: NormalSett
     mi = mitsuba()
     samples = np.asarray(samples, np.float32)
     xy, depth = samples[:, :2], samples[:, 2]
-    rays = camera.unproject(xy.astype(np.float64))
-    points = (rays / rays[:, 2:3] * depth[:, None]).astype(np.float32)
+    if camera.is_distorted:
+        rays = camera.unproject(xy.astype(np.float64))
+        points = (rays / rays[:, 2:3] * depth[:, None]).astype(np.float32)
+    else:  # the pinhole's own inverse, without normalising rays only to divide by z again
+        points = np.stack([(xy[:, 0] - camera.cx) / camera.fx * depth, (xy[:, 1] - camera.cy) / camera.fy * depth,
+                           depth], axis=1).astype(np.float32)
     width = int(np.ceil(camera.width / settings.radius)) + 1
     height = int(np.ceil(camera.height / settings.radius)) + 1
     cell = (np.clip((xy[:, 1] / settings.radius).astype(np.int64), 0, height - 1) * width
             + np.clip((xy[:, 0] / settings.radius).astype(np.int64), 0, width - 1))
-    order = np.argsort(cell, kind="stable")
+    # a stable sort of 16-bit keys is NumPy's radix sort, several times faster than on int64
+    order = np.argsort(cell.astype(np.uint16) if width * height <= 1 << 16 else cell, kind="stable")
     starts = np.searchsorted(cell[order], np.arange(width * height + 1)).astype(np.uint32)
     return SampleBins(mi.Point2f(*xy[order].T), mi.Point3f(*points[order].T), mi.Float(depth[order]),
                       mi.UInt32(starts), order, (width, height), len(samples))
@@ -172,7 +178,7 @@ def fit_normals(bins: SampleBins, settings: NormalSettings) -> NormalResult:
 
     n = bins.count
     width, height = bins.grid
-    lane = mi.UInt32(np.minimum(np.arange(_bucket(n), dtype=np.uint32), n - 1))
+    lane = dr.minimum(dr.arange(mi.UInt32, _bucket(n)), dr.opaque(mi.UInt32, n - 1))
     normal, valid, count, refined = _plane_kernel(
         bins.xy, bins.points, bins.depth, bins.starts, lane, width, height, float(settings.radius),
         float(settings.max_depth_gap), float(settings.k), float(settings.min_condition))
@@ -180,7 +186,7 @@ def fit_normals(bins: SampleBins, settings: NormalSettings) -> NormalResult:
     unsort = np.empty(n, np.int64)
     unsort[bins.order] = np.arange(n)
     valid_np = np.asarray(valid)[:n][unsort]
-    normals = np.asarray(normal).T[:n][unsort].astype(np.float32)
+    normals = device_arrays.host(normal, np.float32)[:n][unsort]
     normals[~valid_np] = np.nan
     return NormalResult(normals, np.asarray(refined)[:n][unsort].astype(np.float32),
                         np.asarray(count)[:n][unsort].astype(np.int32), valid_np)
