@@ -67,9 +67,9 @@ class SampleBins:
 
 
 def _bucket(n: int) -> int:
-    """Lane count rounded up to a power of two, so that kernels are reused across frames
-    (a kernel traced for one size would otherwise be compiled again for the next)."""
-    return int(2 ** np.ceil(np.log2(max(n, 1024))))
+    """Lanes for n samples: at least 2048 (Dr.Jit compiles small launches differently), rounded
+    up to a multiple of 256. Kernels do not depend on the lane count otherwise."""
+    return int(np.ceil(max(n, 2048) / 256) * 256)
 
 
 def bin_samples(camera: PinholeCamera, samples: np.ndarray, settings: NormalSettings) -> SampleBins:
