@@ -32,8 +32,12 @@ def intensity_threshold(intensity: np.ndarray, tau: float, bins: int = BINS) -> 
     if low == high:
         return float(low)
     log_low, log_high = np.log(low), np.log(high) + 1e-9
-    sums, log_edges = np.histogram(np.log(positive), bins=bins, range=(log_low, log_high), weights=positive)
-    edges = np.exp(log_edges)  # uniform bins in log intensity (NumPy's fast path)
+    scale = bins / (log_high - log_low)
+    # uniform bins in log intensity, counted with bincount (np.histogram's weighted path is several
+    # times slower on the atlas's million texels)
+    index = np.minimum(((np.log(positive) - log_low) * scale).astype(np.int64), bins - 1)
+    sums = np.bincount(index, weights=positive, minlength=bins)
+    edges = np.exp(log_low + np.arange(bins + 1) / scale)
     from_top = np.cumsum(sums[::-1])
     index = int(np.searchsorted(from_top, tau * positive.sum() * (1 - 1e-12)))
     return float(edges[bins - 1 - min(index, bins - 1)])
