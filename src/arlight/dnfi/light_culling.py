@@ -31,7 +31,7 @@ import numpy as np
 from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
 from arlight.core.cameras import PinholeCamera
-from arlight.dnfi.shadow_maps import LightFrustum
+from arlight.dnfi.shadow_maps import LightFrustum, frusta_table
 
 Strategy = Literal["none", "hemisphere", "npc", "tll"]
 STRATEGIES = ("none", "hemisphere", "npc", "tll")
@@ -112,10 +112,11 @@ def tile_corners_world(grid: TileGrid, camera: PinholeCamera, world_from_camera:
     return local @ world_from_camera[:3, :3].T + world_from_camera[:3, 3]
 
 
-def pair_tests(corners: np.ndarray, positions: np.ndarray, normals: np.ndarray,
-               frusta: list[LightFrustum]) -> tuple[np.ndarray, np.ndarray]:
-    """The hemisphere and the NPC test of every (tile, light) pair in one Dr.Jit kernel, one lane
-    per pair: (tiles, M) bool each (see the module docstring).
+def pair_tests(corners: np.ndarray, positions: np.ndarray, normals: np.ndarray, frusta: list[LightFrustum],
+               with_npc: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    """The hemisphere and (``with_npc``) the NPC test of every (tile, light) pair in one Dr.Jit
+    kernel, one lane per pair: (tiles, M) bool each, None for the NPC test when skipped (see the
+    module docstring).
 
     Hemisphere: some corner of the tile frustum lies in front of the VAL's plane. NPC: the tile's
     centre segment, in the light's normalised projection coordinates, meets the unit box grown by
@@ -125,22 +126,23 @@ def pair_tests(corners: np.ndarray, positions: np.ndarray, normals: np.ndarray,
     import drjit as dr
 
     tiles, count = len(corners), len(positions)
-    table = np.zeros((count, 16))
-    for j, f in enumerate(frusta):
-        table[j, :12] = f.light_from_world[:3].ravel()
-        table[j, 12:] = (f.tan_half, f.near, f.far, float(f.everywhere))
+    table = frusta_table(frusta)
     corner_data = device_arrays.floats(np.asarray(corners, np.float64).ravel())
     light_data = device_arrays.floats(np.concatenate([positions, normals, table], axis=1).ravel())
     lane = dr.arange(mi.UInt32, tiles * count)
     tile, j = lane // count, lane % count
     light = [dr.gather(mi.Float, light_data, j * 22 + k) for k in range(22)]
     p, n, row = light[0:3], light[3:6], light[6:22]
+    corner = [[dr.gather(mi.Float, corner_data, (tile * 8 + k) * 3 + a) for a in range(3)] for k in range(8)]
     front = mi.Bool(False)
+    for c in corner:
+        front |= sum((c[a] - p[a]) * n[a] for a in range(3)) > 0
+    if not with_npc:
+        dr.eval(front)
+        return np.asarray(front).reshape(tiles, count), None
     behind = mi.Bool(False)
     projected = []
-    for k in range(8):
-        c = [dr.gather(mi.Float, corner_data, (tile * 8 + k) * 3 + a) for a in range(3)]
-        front |= sum((c[a] - p[a]) * n[a] for a in range(3)) > 0
+    for c in corner:
         local = [row[4 * r] * c[0] + row[4 * r + 1] * c[1] + row[4 * r + 2] * c[2] + row[4 * r + 3] for r in range(3)]
         behind |= local[2] <= 1e-6
         z = dr.select(dr.abs(local[2]) > 1e-9, local[2], 1e-9)
@@ -292,7 +294,6 @@ def cull(strategy: Strategy, grid: TileGrid, camera: PinholeCamera, world_from_c
         return LightLists.from_mask(np.zeros((len(shows), 0), bool))
     if strategy == "none":
         return LightLists.from_mask(np.repeat(shows[:, None], count, axis=1))
-    corners = tile_corners_world(grid, camera, world_from_camera)
     if strategy == "tll":  # forward shading: the whole pyramid of each tile, depth from the lists
         keep = screen_bounds_mask(grid, camera, world_from_camera, frusta) & shows[:, None]
         z_start, z_end = tll_ranges(grid, camera, world_from_camera, frusta, keep)
@@ -300,7 +301,8 @@ def cull(strategy: Strategy, grid: TileGrid, camera: PinholeCamera, world_from_c
         return LightLists.from_mask(keep & shows[:, None], np.maximum(z_start, 0.0), z_end)
     if strategy not in ("hemisphere", "npc"):
         raise ValueError(f"unknown culling {strategy!r}: use {', '.join(STRATEGIES)}")
-    front, npc = pair_tests(corners, positions, normals, frusta)
+    corners = tile_corners_world(grid, camera, world_from_camera)
+    front, npc = pair_tests(corners, positions, normals, frusta, strategy == "npc")
     keep = front & shows[:, None]
     if strategy == "npc":
         keep &= npc

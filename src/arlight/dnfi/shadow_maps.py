@@ -87,6 +87,16 @@ def fit_frustum(position: np.ndarray, boxes: np.ndarray, room_corners: np.ndarra
     return LightFrustum(pose, tan_half, near, far)
 
 
+def frusta_table(frusta: list[LightFrustum]) -> np.ndarray:
+    """Per light: light_from_world's top three rows, tan_half, near, far, everywhere: (M, 16)
+    float32, the layout the culling and shading kernels read."""
+    table = np.zeros((len(frusta), 16), np.float32)
+    for j, f in enumerate(frusta):
+        table[j, :12] = f.light_from_world[:3, :].ravel()
+        table[j, 12:] = (f.tan_half, f.near, f.far, float(f.everywhere))
+    return table
+
+
 def render_depths(frusta: list[LightFrustum], scene, resolution: int, clamp_near: bool) -> np.ndarray:
     """Depth along each frustum's axis of the nearest surface of ``scene`` (Mitsuba) through each
     texel centre, all frusta in one ray cast: (K, R, R) float32, inf where nothing is hit; with
@@ -184,9 +194,5 @@ class ShadowMaps:
         return self._device[0], self._device[1]
 
     def frusta_table(self) -> np.ndarray:
-        """Per light: light_from_world's top three rows, tan_half, near, far, everywhere: (M, 16)."""
-        table = np.zeros((len(self.frusta), 16), np.float32)
-        for j, f in enumerate(self.frusta):
-            table[j, :12] = f.light_from_world[:3, :].ravel()
-            table[j, 12:] = (f.tan_half, f.near, f.far, float(f.everywhere))
-        return table
+        """:func:`frusta_table` of the current frusta."""
+        return frusta_table(self.frusta)
