@@ -13,6 +13,11 @@ class MeshError(ValueError):
     """A mesh file could not be read or holds no usable triangles; the message names the file."""
 
 
+def box_corners(low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """The 8 corners (8, 3) of the axis-aligned box from ``low`` to ``high`` (3,) each."""
+    return np.array([[x, y, z] for x in (low[0], high[0]) for y in (low[1], high[1]) for z in (low[2], high[2])])
+
+
 def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The smallest rotation (3, 3) turning direction ``a`` (3,) into ``b`` (3,) (Rodrigues)."""
     a, b = a / np.linalg.norm(a), b / np.linalg.norm(b)

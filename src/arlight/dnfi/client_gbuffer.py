@@ -16,7 +16,7 @@ import numpy as np
 from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
 from arlight.core.materials import ObjectMaterial
-from arlight.core.mesh import TriangleMesh
+from arlight.core.mesh import TriangleMesh, box_corners
 from arlight.dnfi.prt import indirect_radiance, transfer_coefficients
 
 
@@ -42,8 +42,7 @@ class ClientObject:
 
     def box_corners(self) -> np.ndarray:
         """The 8 corners of its world-space bounding box: (8, 3)."""
-        low, high = self.mesh.bounds
-        return np.array([[x, y, z] for x in (low[0], high[0]) for y in (low[1], high[1]) for z in (low[2], high[2])])
+        return box_corners(*self.mesh.bounds)
 
 
 @dataclass

@@ -15,6 +15,7 @@ from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
 from arlight.core.cameras import PinholeCamera, camera_rays, pixel_grid
 from arlight.core.materials import ObjectMaterial
+from arlight.core.mesh import box_corners
 from arlight.core.timing import StepTimer
 from arlight.dnfi.client_gbuffer import ClientGBuffer, ClientObject, client_gbuffer, virtual_scene
 from arlight.dnfi.client_shading import ShadedFrame, shade
@@ -74,7 +75,6 @@ class ClientRenderer:
                         for o in scene.virtual_objects]
         if not self.objects:
             raise ValueError(f"scene {scene.name!r} has no virtual objects to render")
-        self._scenes = [virtual_scene([o]) for o in self.objects]
         self.transparent = settings.alpha < 1.0
         self._scene = self.world.mitsuba_scene("real" if self.transparent else "real+virtual")
         by_id = {shape.id(): shape for shape in self._scene.shapes()}
@@ -82,9 +82,8 @@ class ClientRenderer:
         self._objects_scene = virtual_scene(self.objects)
         self._object_shapes = list(self._objects_scene.shapes())  # in object order
         _, self._directions, _ = camera_rays(camera, np.eye(4), pixel_grid(camera.width, camera.height))
-        low, high = np.asarray(scene.room_min), np.asarray(scene.room_max)
-        room = np.array([[x, y, z] for x in (low[0], high[0]) for y in (low[1], high[1]) for z in (low[2], high[2])])
-        self.maps = ShadowMaps(self.world.mitsuba_scene("real"), virtual_scene(self.objects),
+        room = box_corners(np.asarray(scene.room_min), np.asarray(scene.room_max))
+        self.maps = ShadowMaps(self.world.mitsuba_scene("real"), self._objects_scene,
                                np.stack([o.box_corners() for o in self.objects]), room, settings.shadow_resolution)
         self.timer = StepTimer()
 
@@ -95,10 +94,7 @@ class ClientRenderer:
         small = self.camera.scaled(*size)
         origins, directions, valid = camera_rays(small, world_from_camera, pixel_grid(small.width, small.height))
         rays = mi.Ray3f(device_arrays.points(origins), device_arrays.vectors(directions))
-        covered = np.zeros(len(origins), bool)
-        for scene in self._scenes:
-            covered |= np.asarray(scene.ray_test(rays)) & valid
-        return float(covered.mean())
+        return float((np.asarray(self._objects_scene.ray_test(rays)) & valid).mean())
 
     def background(self, world_from_camera: np.ndarray) -> np.ndarray:
         """The camera's image of the room without the objects (path traced, cached)."""
@@ -136,14 +132,18 @@ class ClientRenderer:
         with self.timer.step("transparent"):
             return self._blend_transparent(opaque, gbuffer, model, world_from_camera, materials)
 
+    def _behind(self, depth: np.ndarray) -> np.ndarray:
+        """Distance along each pixel's ray just past the surface at camera depth ``depth`` (H, W),
+        where the next ray cast starts (far away where there is no surface): (H W,)."""
+        distance = depth.ravel() / self._directions[:, 2]
+        return np.where(np.isfinite(distance), distance + 1e-4, 1e9)
+
     def _glass(self, shaded: np.ndarray, background: np.ndarray, gbuffer: ClientGBuffer, model: LightModel,
                world_from_camera: np.ndarray, glass: list[int]) -> np.ndarray:
         """Eq. 5.12 on the pixels of glass objects; their thickness from a second ray cast that
         starts just behind the front surface."""
-        front = gbuffer.depth.ravel() / self._directions[:, 2]
-        start = np.where(np.isfinite(front), front + 1e-4, 1e9)
         back = client_gbuffer(world_from_camera, self._directions, gbuffer.depth.shape, self._objects_scene,
-                              self._object_shapes, self.objects, model.sh, start)
+                              self._object_shapes, self.objects, model.sh, self._behind(gbuffer.depth))
         thickness = np.where(np.isfinite(back.depth), back.depth - gbuffer.depth, 0.0) / self._directions[:, 2].reshape(
             gbuffer.depth.shape)
         for k in glass:
@@ -165,8 +165,7 @@ class ClientRenderer:
             if not np.isfinite(layer.depth).any():
                 break
             layers.append(layer)
-            distance = layer.depth.ravel() / self._directions[:, 2]
-            start = np.where(np.isfinite(distance), distance + 1e-4, 1e9)
+            start = self._behind(layer.depth)
         if not layers:
             return opaque
         nearest = np.minimum(gbuffer.depth, layers[0].depth)
