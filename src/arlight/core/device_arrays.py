@@ -24,6 +24,16 @@ def _owned(column: np.ndarray):
     return owned
 
 
+def uints(array: np.ndarray):
+    """(N,) -> mi.UInt32 in memory Dr.Jit allocated (the mapped NumPy memory plus an opaque 0)."""
+    mi = mitsuba()
+    import drjit as dr
+
+    owned = mi.UInt32(np.ascontiguousarray(array, np.uint32)) + dr.opaque(mi.UInt32, 0)
+    dr.eval(owned)
+    return owned
+
+
 def points(array: np.ndarray):
     """(N, 3) -> mi.Point3f."""
     return mitsuba().Point3f(*[_owned(c) for c in np.asarray(array).T])

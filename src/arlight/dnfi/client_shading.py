@@ -37,14 +37,6 @@ class ShadedFrame:
     visibility_tests: int
 
 
-def _uints(values: np.ndarray):
-    mi = mitsuba()
-    import drjit as dr
-
-    return dr.gather(mi.UInt32, mi.UInt32(np.ascontiguousarray(values, np.uint32)),
-                     dr.arange(mi.UInt32, len(values)))
-
-
 KINDS = {"lambert": 0, "phong": 1, "metal": 2, "glass": 3}
 
 
@@ -82,7 +74,7 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
     rho = device_arrays.vectors(gbuffer.reflectance.reshape(-1, 3))
     z = device_arrays.floats(np.where(hit, gbuffer.depth.ravel(), 0.0))
     virtual = device_arrays.floats(gbuffer.virtual.ravel().astype(np.float32)) > 0.5
-    light_index = _uints(lists.lights)
+    light_index = device_arrays.uints(lists.lights)
     z_start, z_end = device_arrays.floats(lists.z_start), device_arrays.floats(lists.z_end)
     positions = device_arrays.floats(model.positions.ravel())
     normals = device_arrays.floats(model.normals.ravel())
@@ -92,7 +84,7 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
     real_maps, virtual_maps = maps.device_maps()
     resolution, bias = maps.resolution, float(maps.bias)
     materials_data = device_arrays.floats(material_table(materials or []).ravel())
-    object_index = _uints(np.maximum(gbuffer.object.ravel(), 0))
+    object_index = device_arrays.uints(np.maximum(gbuffer.object.ravel(), 0))
     camera = [float(v) for v in (np.zeros(3) if eye is None else eye)]
     m = [dr.gather(mi.Float, materials_data, object_index * 12 + c) for c in range(12)]
     kind = dr.select(virtual, m[0], 0.0) if materials else mi.Float(0.0)
@@ -144,7 +136,7 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
         return i + 1, stop, total, tests + mi.UInt32(facing)
 
     lanes = h * w
-    state = (_uints(start), _uints(end), dr.zeros(mi.Vector3f, lanes), dr.zeros(mi.UInt32, lanes))
+    state = (device_arrays.uints(start), device_arrays.uints(end), dr.zeros(mi.Vector3f, lanes), dr.zeros(mi.UInt32, lanes))
     _, _, total, tests = dr.while_loop(state, cond, body, labels=("i", "stop", "total", "tests"),
                                        label="tiled differential shading")
     radiance = base + device_arrays.host(total)

@@ -218,8 +218,7 @@ def tll_ranges(grid: TileGrid, camera: PinholeCamera, world_from_camera: np.ndar
                                      (planes[:, :3] @ world_from_camera[:3, 3] + planes[:, 3])[:, None]], axis=1)
         table[j] = np.concatenate([corners.ravel(), planes_cam.ravel()])
     rays = grid.corner_rays(camera)  # (T, 4, 3), camera space, z = 1
-    tile_index = mi.UInt32(np.ascontiguousarray(pair_tile, np.uint32))
-    light_index = mi.UInt32(np.ascontiguousarray(pair_light, np.uint32))
+    tile_index, light_index = device_arrays.uints(pair_tile), device_arrays.uints(pair_light)
     ray_data, light_data = device_arrays.floats(rays.ravel()), device_arrays.floats(table.ravel())
     ray = [mi.Vector3f(*[dr.gather(mi.Float, ray_data, tile_index * 12 + r * 3 + c) for c in range(3)])
            for r in range(4)]

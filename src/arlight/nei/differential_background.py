@@ -75,13 +75,11 @@ class DifferentialPlan:
               seed: int = 0) -> np.ndarray:
         """Delta L ``(P, 3)`` (reference space) given the reflectance ``(P, 3)`` of the points
         (only rows of :attr:`affected` points are read)."""
-        mi = mitsuba()
-
         count = len(self.hits)
         delta = np.zeros((count, 3))
         if len(self.chosen) == 0:
             return delta
-        index = mi.UInt32(self.chosen.astype(np.uint32))
+        index = device_arrays.uints(self.chosen)
         o, w, cone = (device_arrays.take(a, index) for a in (self.origins, self.directions, self.solid_angle))
         real = environment.query(o, w, cone)
         hit = volume.march(o, w, cone, t_limit=real.distance)
