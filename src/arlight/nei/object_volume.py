@@ -18,6 +18,7 @@ import numpy as np
 import trimesh
 from scipy import ndimage
 
+from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
 from arlight.core.mesh import TriangleMesh
 from arlight.nei.environment_query import cone_diameter
@@ -28,27 +29,31 @@ VOTE_DIRECTIONS = np.array([[0.31, 0.87, 0.38], [-0.74, 0.21, 0.64], [0.12, -0.5
 MAX_CROSSINGS = 64
 
 
-def crossing_counts(mesh: TriangleMesh, points: np.ndarray, direction: np.ndarray) -> np.ndarray:
-    """How often rays from ``points`` (N, 3) along ``direction`` (3,) cross the mesh: (N,) int."""
+def crossing_counts(mesh: TriangleMesh, points: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    """How often rays from ``points`` (N, 3) along each of ``directions`` (D, 3) cross the mesh:
+    (N, D) int; the mesh's Mitsuba scene and the points are set up once for all directions."""
     mi = mitsuba()
     import drjit as dr
 
     scene = mi.load_dict({"type": "scene", "mesh": mesh.to_mitsuba("object")})
-    d = np.asarray(direction, np.float64) / np.linalg.norm(direction)
     epsilon = 1e-4 * float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0]))
-    origins = mi.Point3f(*points.astype(np.float32).T)
-    direction_vector = mi.Vector3f(*[float(v) for v in d])
-    counts = dr.zeros(mi.UInt32, len(points))
-    active = dr.full(mi.Bool, True, len(points))
-    for _ in range(MAX_CROSSINGS):
-        hit = scene.ray_intersect_preliminary(mi.Ray3f(origins, direction_vector), active)
-        active &= hit.is_valid()
-        counts += mi.UInt32(active)
-        origins = dr.select(active, origins + direction_vector * (hit.t + epsilon), origins)
-        dr.eval(origins, counts, active)
-        if not dr.any(active):
-            break
-    return np.asarray(counts).astype(np.int64)
+    start = device_arrays.points(points)
+    columns = []
+    for direction in np.asarray(directions, np.float64):
+        d = mi.Vector3f(*[float(v) for v in direction / np.linalg.norm(direction)])
+        origins = start
+        counts = dr.zeros(mi.UInt32, len(points))
+        active = dr.full(mi.Bool, True, len(points))
+        for _ in range(MAX_CROSSINGS):
+            hit = scene.ray_intersect_preliminary(mi.Ray3f(origins, d), active)
+            active &= hit.is_valid()
+            counts += mi.UInt32(active)
+            origins = dr.select(active, origins + d * (hit.t + epsilon), origins)
+            dr.eval(origins, counts, active)
+            if not dr.any(active):
+                break
+        columns.append(np.asarray(counts).astype(np.int64))
+    return np.stack(columns, axis=1)
 
 
 @dataclass
@@ -93,7 +98,7 @@ class ObjectVolume:
         low = box[0] - size
         axes = [low[a] + (np.arange(shape[a]) + 0.5) * size[a] for a in range(3)]
         centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-        odd = np.stack([crossing_counts(mesh, centres, d) % 2 for d in VOTE_DIRECTIONS], axis=1)
+        odd = crossing_counts(mesh, centres, VOTE_DIRECTIONS) % 2
         votes = odd.sum(axis=1)
         inside = votes * 2 > len(VOTE_DIRECTIONS)
         disagreement = float(np.mean((votes > 0) & (votes < len(VOTE_DIRECTIONS))))
