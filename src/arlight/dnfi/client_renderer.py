@@ -23,7 +23,6 @@ from arlight.dnfi.glass import compose_glass
 from arlight.dnfi.light_culling import Strategy, TileGrid, cull
 from arlight.dnfi.light_model import LightModel
 from arlight.dnfi.shadow_maps import ShadowMaps
-from arlight.world.mitsuba_scene import load_scene_mesh
 from arlight.world.renderer import RealityRenderer, RenderSettings
 from arlight.world.scene import Scene
 
@@ -68,8 +67,9 @@ class ClientRenderer:
                  settings: ClientSettings = ClientSettings()) -> None:
         self.scene, self.camera, self.settings = scene, camera, settings
         self.world = RealityRenderer(scene, base_dir)
-        self.objects = [ClientObject.prepare(load_scene_mesh(o.mesh, base_dir).placed(o.position, o.scale,
-                                                                                    o.rotate_y_deg),
+        # the world's own placed meshes: PRT interpolates by the vertices of the meshes it ray casts
+        meshes = self.world.builder.virtual_meshes()
+        self.objects = [ClientObject.prepare(meshes[o.name],
                                              replace(settings.material, albedo=tuple(scene.materials[o.material].albedo)),
                                              settings.prt_resolution)
                         for o in scene.virtual_objects]
