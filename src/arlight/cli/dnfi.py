@@ -14,7 +14,6 @@ from arlight.cli.rig_source import Dynamic, rig_from_source
 from arlight.core.colour import linear_to_srgb, luminance
 from arlight.core.image_io import write_image
 from arlight.core.materials import ObjectMaterial
-from arlight.dnfi.camera_animation import approach_poses
 from arlight.dnfi.client_renderer import CLIENT_STEPS, ClientRenderer, ClientSettings
 from arlight.dnfi.client_shading import KINDS
 from arlight.dnfi.extraction import STREAM, extract, read_stream
@@ -56,7 +55,7 @@ def extract_command(
                   f"wrote {out / STREAM}")
 
 
-def camera_path(path: Path | None, renderer: ClientRenderer, scene, frames: int) -> np.ndarray:
+def camera_path(path: Path | None, renderer: ClientRenderer, frames: int) -> np.ndarray:
     """Poses (K, 4, 4) from a JSON file (a list of 4x4 world_from_camera matrices, OpenCV axes)
     or, without one, the approach of thesis figure 6.9 from the scene's viewpoint."""
     if path is not None:
@@ -67,8 +66,7 @@ def camera_path(path: Path | None, renderer: ClientRenderer, scene, frames: int)
         if poses.ndim != 3 or poses.shape[1:] != (4, 4):
             raise ValueError(f"{path}: a camera path is a list of 4x4 matrices, got shape {poses.shape}")
         return poses
-    target = np.mean([o.box_corners().mean(axis=0) for o in renderer.objects], axis=0)
-    return approach_poses(np.asarray(scene.view.position), target, renderer.coverage, frames)
+    return renderer.approach(frames)
 
 
 @app.command("render")
@@ -102,7 +100,7 @@ def render_command(
             raise typer.BadParameter(f"{material!r}: use {', '.join(KINDS)}", param_hint="--material")
         renderer = ClientRenderer(world, base_dir, camera, ClientSettings(culling=culling, tile=tile, alpha=alpha,
                                                                           material=ObjectMaterial(material)))
-        poses = camera_path(camera_path_file, renderer, world, frames)
+        poses = camera_path(camera_path_file, renderer, frames)
         report = []
         with progress_bar(console, f"rendering ({culling} culling)", len(poses)) as advance:
             for index, pose in enumerate(poses):

@@ -17,6 +17,7 @@ from arlight.core.cameras import PinholeCamera, camera_rays, pixel_grid
 from arlight.core.materials import ObjectMaterial
 from arlight.core.mesh import box_corners
 from arlight.core.timing import StepTimer
+from arlight.dnfi.camera_animation import approach_poses
 from arlight.dnfi.client_gbuffer import ClientGBuffer, ClientObject, client_gbuffer, virtual_scene
 from arlight.dnfi.client_shading import ShadedFrame, shade
 from arlight.dnfi.glass import compose_glass
@@ -95,6 +96,12 @@ class ClientRenderer:
         origins, directions, valid = camera_rays(small, world_from_camera, pixel_grid(small.width, small.height))
         rays = mi.Ray3f(device_arrays.points(origins), device_arrays.vectors(directions))
         return float((np.asarray(self._objects_scene.ray_test(rays)) & valid).mean())
+
+    def approach(self, count: int) -> np.ndarray:
+        """The figure-6.9 animation: ``count`` poses (count, 4, 4) from the scene's viewpoint
+        towards the objects' centre, from 11 % of the screen to all of it."""
+        target = np.mean([o.box_corners().mean(axis=0) for o in self.objects], axis=0)
+        return approach_poses(np.asarray(self.scene.view.position), target, self.coverage, count)
 
     def background(self, world_from_camera: np.ndarray) -> np.ndarray:
         """The camera's image of the room without the objects (path traced, cached)."""

@@ -22,7 +22,6 @@ from rich.table import Table
 from arlight.core.pose import look_at
 from arlight.core.timing import StepTimer
 from arlight.dnfi.atlas import RadianceAtlas
-from arlight.dnfi.camera_animation import approach_poses
 from arlight.dnfi.client_renderer import ClientRenderer, ClientSettings
 from arlight.dnfi.light_comparison import method_models
 from arlight.dnfi.recording import read_rig
@@ -84,8 +83,7 @@ def run(out: Path, frames: int = 8, resolution: tuple[int, int] = (960, 540), li
     scene, base_dir, model, server, atlases = light_model(out, lights)
     camera = pinhole_for(*resolution, scene.view.fov_y_deg)
     renderer = ClientRenderer(scene, base_dir, camera, ClientSettings(tile=tile, background_spp=4))
-    target = np.mean([o.box_corners().mean(axis=0) for o in renderer.objects], axis=0)
-    poses = approach_poses(np.asarray(scene.view.position), target, renderer.coverage, frames)
+    poses = renderer.approach(frames)
     per_strategy = {s: [] for s in STRATEGIES}
     pixels = resolution[0] * resolution[1]
     renderer.prepare(model, poses[0])  # compile the kernels
