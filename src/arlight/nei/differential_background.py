@@ -21,10 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from arlight.core import device_arrays
-from arlight.core.backend import mitsuba
 from arlight.nei.environment_query import EnvironmentQuery, cone_solid_angle
 from arlight.nei.object_volume import ObjectVolume
-from arlight.nei.surface_sampling import cosine_directions, lane_rng
+from arlight.nei.surface_sampling import cosine_directions, lane_rng, surface_cones
 
 
 @dataclass
@@ -46,20 +45,14 @@ class DifferentialPlan:
              seed: int = 0, offset: float = 0.01) -> "DifferentialPlan":
         """Draw ``samples`` candidates per point (positions, unit normals ``(P, 3)``) and select the
         traced ones; ``cache`` >= ``samples`` traces every hit (the plain estimator of eq. 7.8)."""
-        mi = mitsuba()
         import drjit as dr
 
         count = len(positions)
         if count == 0:
             empty = np.zeros(0, np.int64)
             return cls(samples, cache, None, None, None, empty, empty)
-        lanes = count * samples
-        owner = dr.arange(mi.UInt32, lanes) // samples
-        n = dr.gather(mi.Vector3f, device_arrays.vectors(normals), owner)
-        origins = dr.gather(mi.Point3f, device_arrays.points(positions), owner) + n * offset
-        directions, pdf = cosine_directions(n, lane_rng(lanes, seed))
+        origins, directions, solid_angle = surface_cones(positions, normals, samples, seed, offset)
         _, _, in_box = volume.box_interval(origins, directions)
-        solid_angle = cone_solid_angle(pdf, samples)
         dr.eval(origins, directions, solid_angle, in_box)
         box = np.asarray(in_box).reshape(count, samples)
         rank = np.cumsum(box, axis=1)

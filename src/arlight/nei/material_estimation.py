@@ -8,9 +8,8 @@ from __future__ import annotations
 import numpy as np
 
 from arlight.core import device_arrays
-from arlight.core.backend import mitsuba
-from arlight.nei.environment_query import EnvironmentQuery, cone_solid_angle
-from arlight.nei.surface_sampling import cosine_directions, lane_rng
+from arlight.nei.environment_query import EnvironmentQuery
+from arlight.nei.surface_sampling import surface_cones
 
 
 def estimate_reflectance(positions: np.ndarray, normals: np.ndarray, observed: np.ndarray,
@@ -20,17 +19,9 @@ def estimate_reflectance(positions: np.ndarray, normals: np.ndarray, observed: n
     metres) seen with radiance ``observed`` ``(P, 3)`` (reference space), from ``samples`` cones
     each; rays start ``offset`` metres off the surface. Clipped to [0, 1]: saturated camera pixels
     and unmeasured light sources make the raw ratio overshoot (thesis section 7.6.5)."""
-    mi = mitsuba()
-    import drjit as dr
-
     count = len(positions)
     if count == 0:
         return np.zeros((0, 3))
-    lanes = count * samples
-    owner = dr.arange(mi.UInt32, lanes) // samples
-    x = dr.gather(mi.Point3f, device_arrays.points(positions), owner)
-    n = dr.gather(mi.Vector3f, device_arrays.vectors(normals), owner)
-    directions, pdf = cosine_directions(n, lane_rng(lanes, seed))
-    incoming = environment.query(x + n * offset, directions, cone_solid_angle(pdf, samples)).radiance
+    incoming = environment.query(*surface_cones(positions, normals, samples, seed, offset)).radiance
     mean = device_arrays.host(incoming).reshape(count, samples, 3).mean(axis=1)
     return np.clip(np.asarray(observed, np.float64) / np.maximum(mean, 1e-6), 0.0, 1.0)

@@ -4,7 +4,11 @@ background and diffuse bounces (thesis section 7.5)."""
 
 from __future__ import annotations
 
+import numpy as np
+
+from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
+from arlight.nei.environment_query import cone_solid_angle
 
 
 def lane_rng(lanes: int, seed: int):
@@ -23,3 +27,18 @@ def cosine_directions(normals, rng):
 
     local = mi.warp.square_to_cosine_hemisphere(mi.Point2f(rng.next_float32(), rng.next_float32()))
     return mi.Frame3f(normals).to_world(local), mi.warp.square_to_cosine_hemisphere_pdf(local)
+
+
+def surface_cones(positions: np.ndarray, normals: np.ndarray, samples: int, seed: int, offset: float):
+    """``samples`` cosine-distributed cones per surface point (positions, unit normals (P, 3)):
+    origins ``offset`` metres off the surface, directions and solid angles 1 / (samples pdf),
+    P samples lanes, point-major (mi.Point3f, mi.Vector3f, mi.Float)."""
+    mi = mitsuba()
+    import drjit as dr
+
+    lanes = len(positions) * samples
+    owner = dr.arange(mi.UInt32, lanes) // samples
+    n = dr.gather(mi.Vector3f, device_arrays.vectors(normals), owner)
+    origins = dr.gather(mi.Point3f, device_arrays.points(positions), owner) + n * offset
+    directions, pdf = cosine_directions(n, lane_rng(lanes, seed))
+    return origins, directions, cone_solid_angle(pdf, samples)
