@@ -21,9 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from arlight.core import device_arrays
-from arlight.nei.environment_query import EnvironmentQuery, cone_solid_angle
+from arlight.nei.environment_query import EnvironmentQuery
 from arlight.nei.object_volume import ObjectVolume
-from arlight.nei.surface_sampling import cosine_directions, lane_rng, surface_cones
+from arlight.nei.surface_sampling import surface_cones
 
 
 @dataclass
@@ -76,10 +76,7 @@ class DifferentialPlan:
         o, w, cone = (device_arrays.take(a, index) for a in (self.origins, self.directions, self.solid_angle))
         real = environment.query(o, w, cone)
         hit = volume.march(o, w, cone, t_limit=real.distance)
-        bounce_directions, bounce_pdf = cosine_directions(hit.normal, lane_rng(len(self.chosen), seed))
-        bounce = environment.query(hit.position + hit.normal * volume.voxel, bounce_directions,
-                                   cone_solid_angle(bounce_pdf, 1))
-        change = (1.0 - hit.transmittance) * (hit.albedo * bounce.radiance - real.radiance)
+        change = (1.0 - hit.transmittance) * (hit.bounce(environment, volume.voxel, seed) - real.radiance)
         per_lane = device_arrays.host(change)
         owner = self.chosen // self.samples
         sums = np.stack([np.bincount(owner, per_lane[:, c], minlength=count) for c in range(3)], axis=1)

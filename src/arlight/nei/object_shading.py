@@ -13,7 +13,6 @@ import numpy as np
 
 from arlight.core import device_arrays, sampling
 from arlight.nei.environment_query import EnvironmentQuery, cone_solid_angle
-from arlight.nei.surface_sampling import cosine_directions, lane_rng
 from arlight.nei.virtual_object import PrimaryHits, VirtualObject
 
 SelfShadow = Literal["none", "visibility", "bounce"]
@@ -46,9 +45,6 @@ def shade_object(obj: VirtualObject, hits: PrimaryHits, environment: Environment
         blocked = obj.volume.march(origins, w, cone, start=voxel)
         incoming = incoming * blocked.transmittance
         if self_shadow == "bounce":
-            bounce_w, bounce_pdf = cosine_directions(blocked.normal, lane_rng(count * samples, seed + 1))
-            bounce = environment.query(blocked.position + blocked.normal * voxel, bounce_w,
-                                       cone_solid_angle(bounce_pdf, 1)).radiance
-            incoming = incoming + (1.0 - blocked.transmittance) * blocked.albedo * bounce
+            incoming = incoming + (1.0 - blocked.transmittance) * blocked.bounce(environment, voxel, seed + 1)
     radiance = weight * device_arrays.host(incoming)
     return radiance.reshape(count, samples, 3).mean(axis=1)

@@ -21,7 +21,8 @@ from scipy import ndimage
 from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
 from arlight.core.mesh import TriangleMesh
-from arlight.nei.environment_query import cone_diameter
+from arlight.nei.environment_query import cone_diameter, cone_solid_angle
+from arlight.nei.surface_sampling import cosine_directions, lane_rng
 from arlight.nei.voxel_pyramid import VoxelPyramid
 
 VOTE_DIRECTIONS = np.array([[0.31, 0.87, 0.38], [-0.74, 0.21, 0.64], [0.12, -0.58, 0.81], [0.93, -0.27, -0.24],
@@ -68,6 +69,17 @@ class ObjectHit:
     position: object
     normal: object
     albedo: object
+
+    def bounce(self, environment, offset: float, seed: int):
+        """The radiance (mi.Color3f) the object sends back along each lane, taken as diffuse
+        (thesis section 7.4.4): its albedo times the environment seen by one cosine-distributed
+        cone from ``offset`` metres off the surface it touched."""
+        mi = mitsuba()
+        import drjit as dr
+
+        directions, pdf = cosine_directions(self.normal, lane_rng(dr.width(self.normal), seed))
+        incoming = environment.query(self.position + self.normal * offset, directions, cone_solid_angle(pdf, 1))
+        return mi.Color3f(self.albedo * incoming.radiance)
 
 
 @dataclass
