@@ -59,13 +59,13 @@ def cluster_vpls(vpls: LightModel, clusters: int, normal_weight: float = 0.5, it
                       np.bincount(label, weights=vpls.area, minlength=count)[used])
 
 
-def method_models(model: LightModel, atlases: dict, geometry, project_sh, vpl_count: int = 512) -> dict[str, LightModel]:
+def method_models(model: LightModel, atlases: dict, project_sh, vpl_count: int = 512) -> dict[str, LightModel]:
     """The five light models of the comparison. model: the server's (VALs + indirect SH);
-    atlases: the server's intermediate images (``radiance``, ``direct``, ``weights``);
-    geometry: its RadianceAtlas (positions, normals, texel areas); project_sh: radiance atlas
-    (R, R, 3) -> SH (K, 9, 3), the server's projection."""
-    area = geometry.area * (atlases["weights"] > 0)
-    full, direct = atlases["radiance"], atlases["direct"]
+    atlases: the server's intermediate results (``atlas``, the seen texels' positions, normals
+    and areas; ``radiance``; ``direct``); project_sh: radiance atlas (R, R, 3) -> SH (K, 9, 3),
+    the server's projection."""
+    geometry = atlases["atlas"]
+    area, full, direct = geometry.area, atlases["radiance"], atlases["direct"]
     all_light = sample_vpls(geometry.position, geometry.normal, area, full, vpl_count)
     direct_light = sample_vpls(geometry.position, geometry.normal, area, direct, vpl_count)
     no_sh = np.zeros_like(model.sh)

@@ -74,7 +74,9 @@ class LightServer:
         return np.asarray(coefficients, np.float32).reshape(-1, 9, 3)
 
     def update(self, images: list[np.ndarray], timestamp: float = 0.0) -> tuple[LightModel, dict]:
-        """A LightModel from one HDR frame (H, W, 3) per camera, and the intermediate atlases."""
+        """A LightModel from one HDR frame (H, W, 3) per camera, and the intermediate atlases:
+        ``atlas`` (the RadianceAtlas of the texels some camera sees), ``radiance`` (dilated),
+        ``direct``, ``indirect`` (R, R, 3) and ``weights`` (R, R)."""
         t, s = self.timer, self.settings
         with t.step("acquire_color"):
             frames = [np.ascontiguousarray(image, np.float32) for image in images]
@@ -95,4 +97,4 @@ class LightServer:
             model.sh = self.project_sh(indirect)
         model.sequence, model.timestamp = self.sequence, timestamp
         self.sequence += 1
-        return model, {"radiance": padded, "direct": direct, "indirect": indirect, "weights": weights}
+        return model, {"atlas": atlas, "radiance": padded, "direct": direct, "indirect": indirect, "weights": weights}

@@ -21,7 +21,6 @@ from rich.table import Table
 
 from arlight.core.pose import look_at
 from arlight.core.timing import StepTimer
-from arlight.dnfi.atlas import RadianceAtlas
 from arlight.dnfi.client_renderer import ClientRenderer, ClientSettings
 from arlight.dnfi.light_comparison import method_models
 from arlight.dnfi.recording import read_rig
@@ -62,12 +61,10 @@ def method_rmse(scene, base_dir, server, atlases, lights: int, resolution: tuple
     renderer = ClientRenderer(scene, base_dir, camera, ClientSettings(slices_per_frame=None))
     without, with_object, delta, delta_noise = renderer.world.render_difference(
         camera, pose, RenderSettings(spp=truth_spp, seed=5))
-    geometry = RadianceAtlas(server.atlas.position, server.atlas.normal,
-                             server.atlas.area * (atlases["weights"] > 0), atlases["radiance"])
-    model, _ = extract_vals(geometry, atlases["direct"], ValSettings(clusters=lights))
+    model, _ = extract_vals(atlases["atlas"], atlases["direct"], ValSettings(clusters=lights))
     model.sh = server.project_sh(atlases["indirect"])
     figures = {}
-    for name, candidate in method_models(model, atlases, server.atlas, server.project_sh, vpl_count).items():
+    for name, candidate in method_models(model, atlases, server.project_sh, vpl_count).items():
         gbuffer, _ = renderer.prepare(candidate, pose)
         truth = AugmentationTruth(without, with_object, gbuffer.virtual.astype(np.float32), delta, delta_noise, None)
         region = truth.changed_region() | gbuffer.virtual
