@@ -144,13 +144,13 @@ def test_vpls_carry_the_atlas_light_and_clusters_conserve_it():
     from arlight.dnfi.light_comparison import cluster_vpls, sample_vpls
 
     rng = np.random.default_rng(2)
-    size = 64
-    position = rng.uniform(0, 3, (size, size, 3))
-    normal = np.tile([0.0, 1.0, 0.0], (size, size, 1))
-    area = rng.uniform(0, 1e-3, (size, size)) * (rng.uniform(size=(size, size)) > 0.2)
-    grey = rng.gamma(0.5, 1.0, (size, size, 1))
+    texels = 4096
+    position = rng.uniform(0, 3, (texels, 3))
+    normal = np.tile([0.0, 1.0, 0.0], (texels, 1))
+    area = rng.uniform(0, 1e-3, texels) * (rng.uniform(size=texels) > 0.2)
+    grey = rng.gamma(0.5, 1.0, (texels, 1))
     radiance = grey * [1.0, 0.8, 0.6]
-    total = (radiance * area[..., None]).sum(axis=(0, 1))
+    total = (radiance * area[:, None]).sum(axis=0)
     vpls = sample_vpls(position, normal, area, radiance, 512)
     np.testing.assert_allclose(vpls.intensity.sum(axis=0), total, rtol=0.05)
     clusters = cluster_vpls(vpls, 16)

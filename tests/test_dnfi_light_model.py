@@ -6,6 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from arlight.core import sh
+from arlight.core.colour import luminance
 from arlight.dnfi.atlas import RadianceAtlas
 from arlight.dnfi.codec import (
     HEADER,
@@ -18,7 +19,7 @@ from arlight.dnfi.codec import (
 )
 from arlight.dnfi.light_model import LightModel
 from arlight.dnfi.split import intensity_threshold, split_atlas
-from arlight.dnfi.vals import ValSettings, extract_vals
+from arlight.dnfi.vals import ValSettings, clustering_features, extract_vals
 
 
 def random_model(rng, vals=16, objects=2):
@@ -124,7 +125,14 @@ def floor_atlas(resolution=64, size=4.0):
     radiance = np.full(x.shape + (3,), 0.05, np.float32)
     radiance[10:14, 10:14] = [40, 40, 40]  # patch around (-1.25, -1.25)
     radiance[40:46, 50:54] = [0, 0, 30]  # a blue patch (monochrome): only the blue channel is bright
-    return RadianceAtlas(position, normal, area, radiance)
+    return RadianceAtlas.from_images(position, normal, area, radiance)
+
+
+def patch(atlas, rows, columns):
+    """Indices into the atlas's texel lists of an image region."""
+    image = np.zeros((atlas.resolution, atlas.resolution), bool)
+    image[rows, columns] = True
+    return np.flatnonzero(image.ravel()[atlas.texels])
 
 
 def test_split_reaches_tau_per_channel():
@@ -133,9 +141,10 @@ def test_split_reaches_tau_per_channel():
     direct, indirect, thresholds = split_atlas(atlas, tau=0.9)
     np.testing.assert_allclose(direct + indirect, atlas.radiance)
     for c in range(3):
-        fraction = atlas.intensity(direct)[..., c].sum() / intensity[..., c].sum()
+        fraction = atlas.intensity(direct)[:, c].sum() / intensity[:, c].sum()
         assert fraction >= 0.9 - 1e-9
-    assert (direct[40:46, 50:54, 2] == 30).all() and (direct[40:46, 50:54, :2] == 0).all()
+    blue = patch(atlas, slice(40, 46), slice(50, 54))
+    assert (direct[blue, 2] == 30).all() and (direct[blue, :2] == 0).all()
     values = np.random.default_rng(0).exponential(size=10000)
     t = intensity_threshold(values, 0.75)
     assert values[values >= t].sum() >= 0.75 * values.sum()
@@ -146,9 +155,9 @@ def test_vals_conserve_intensity_and_sit_on_the_sources():
     atlas = floor_atlas()
     direct, _, _ = split_atlas(atlas, tau=0.7)  # the two patches only
     model, centres = extract_vals(atlas, direct, ValSettings(clusters=2))
-    np.testing.assert_allclose(model.intensity.sum(0), atlas.intensity(direct).astype(np.float64).sum((0, 1)),
-                               rtol=1e-6)
-    expected = [atlas.position[10:14, 10:14].reshape(-1, 3).mean(0), atlas.position[40:46, 50:54].reshape(-1, 3).mean(0)]
+    np.testing.assert_allclose(model.intensity.sum(0), atlas.intensity(direct).astype(np.float64).sum(0), rtol=1e-6)
+    expected = [atlas.position[patch(atlas, slice(10, 14), slice(10, 14))].mean(0),
+                atlas.position[patch(atlas, slice(40, 46), slice(50, 54))].mean(0)]
     for point in expected:
         assert np.min(np.linalg.norm(model.positions - point, axis=1)) < 0.05
     np.testing.assert_allclose(model.normals, [[0, 1, 0]] * 2, atol=1e-6)
@@ -160,19 +169,18 @@ def test_vals_approximate_the_texel_sum_and_follow_a_moving_light():
     atlas = floor_atlas()
     direct, _, _ = split_atlas(atlas, tau=0.7)  # the two patches only
     model, centres = extract_vals(atlas, direct, ValSettings(clusters=16))
-    texels = LightModel(atlas.position.reshape(-1, 3), atlas.normal.reshape(-1, 3),  # M = N: every texel a VAL
-                        atlas.intensity(direct).reshape(-1, 3), atlas.area.reshape(-1))
+    texels = LightModel(atlas.position, atlas.normal, atlas.intensity(direct), atlas.area)  # every texel a VAL
     probes = np.array([[0.0, 2.0, 0.0], [1.0, 1.5, -1.0], [-1.0, 1.0, 1.0]])
     down = np.tile([0, -1.0, 0], (3, 1))
     np.testing.assert_allclose(model.irradiance(probes, down), texels.irradiance(probes, down), rtol=0.03)
     moved = floor_atlas()
-    moved.radiance[10:14, 10:14] = 0.05
-    moved.radiance[12:16, 12:16] = 40  # the white source moves by two texels (12.5 cm)
+    moved.radiance[patch(moved, slice(10, 14), slice(10, 14))] = 0.05
+    moved.radiance[patch(moved, slice(12, 16), slice(12, 16))] = 40  # the white source moves by two texels (12.5 cm)
     direct, _, _ = split_atlas(moved, tau=0.7)
     followed, _ = extract_vals(moved, direct, ValSettings(clusters=16), previous=centres)
     bright = followed.intensity.sum(1) > 0.5 * followed.intensity.sum(1).max()
     centre = np.average(followed.positions[bright], axis=0, weights=followed.intensity[bright].sum(1))
-    np.testing.assert_allclose(centre, moved.position[12:16, 12:16].reshape(-1, 3).mean(0), atol=0.05)
+    np.testing.assert_allclose(centre, moved.position[patch(moved, slice(12, 16), slice(12, 16))].mean(0), atol=0.05)
 
 
 def test_non_finite_and_negative_values_are_rejected_even_with_a_valid_checksum(rng):
@@ -184,14 +192,32 @@ def test_non_finite_and_negative_values_are_rejected_even_with_a_valid_checksum(
     assert decode(encode(random_model(rng, 3, 1))).count == 3  # the normals' int16 words are not floats
 
 
-def test_device_assignment_gives_the_same_vals_as_numpy():
-    from arlight.dnfi.vals import TexelFeatures
-
+def test_vals_equal_the_clusters_of_their_texels_by_brute_force():
     atlas = floor_atlas()
     direct, _, _ = split_atlas(atlas, tau=0.95)
-    settings = ValSettings(clusters=8)
-    on_host, _ = extract_vals(atlas, direct, settings)
-    on_device, _ = extract_vals(atlas, direct, settings, features=TexelFeatures(atlas, settings.normal_weight))
-    np.testing.assert_allclose(on_device.positions, on_host.positions, atol=1e-6)
-    np.testing.assert_allclose(on_device.intensity, on_host.intensity, rtol=1e-5)
-    np.testing.assert_allclose(on_device.area, on_host.area, rtol=1e-5)
+    model, centres = extract_vals(atlas, direct, ValSettings(clusters=8))
+    intensity = atlas.intensity(direct).astype(np.float64)
+    lit = luminance(intensity) > 0
+    features = clustering_features(atlas.position, atlas.normal, ValSettings().normal_weight)[lit]
+    label = np.argmin(((features[:, None, :] - centres[None]) ** 2).sum(2), axis=1)  # every texel against every centre
+    used = np.unique(label)
+    assert model.count == len(used)
+    for k, j in enumerate(used):
+        mine = label == j
+        weight = luminance(intensity[lit][mine]).astype(np.float64)
+        np.testing.assert_allclose(model.intensity[k], intensity[lit][mine].sum(0), rtol=1e-4)
+        np.testing.assert_allclose(model.area[k], atlas.area[lit][mine].sum(), rtol=1e-4)
+        np.testing.assert_allclose(model.positions[k], np.average(atlas.position[lit][mine], axis=0, weights=weight),
+                                   atol=1e-4)
+
+
+def test_sampling_is_stable_under_noise(rng):
+    """Camera noise that changes every texel's light by 1 % moves the VALs by far less than a texel."""
+    atlas = floor_atlas()
+    atlas.radiance[patch(atlas, slice(5, 30), slice(5, 30))] = 40  # a large source: its samples are spread out
+    direct, _, _ = split_atlas(atlas, tau=0.7)
+    model, centres = extract_vals(atlas, direct, ValSettings(clusters=4))
+    noisy = direct * (1 + 0.01 * rng.standard_normal(direct.shape)).astype(np.float32)
+    again, _ = extract_vals(atlas, noisy, ValSettings(clusters=4), previous=centres)
+    texel = 4.0 / 64
+    assert np.linalg.norm(again.positions - model.positions, axis=1).max() < 0.05 * texel

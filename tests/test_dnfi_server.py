@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from arlight.core.mesh import TriangleMesh
-from arlight.dnfi.atlas_builder import dilate, rasterise, unwrap
+from arlight.dnfi.atlas_builder import dilation_weights, rasterise, unwrap
 from arlight.dnfi.extraction import extract, read_stream
 from arlight.dnfi.recording import read_rig
 from arlight.dnfi.server import ServerSettings
@@ -24,9 +24,24 @@ def test_rasterised_atlas_covers_the_mesh_area():
                         np.array([[0, 2, 1], [0, 3, 2]], np.int32))
     atlas = rasterise(unwrap(quad), 64)
     np.testing.assert_allclose(atlas.area.sum(), 2.0, rtol=0.02)
-    assert np.allclose(atlas.normal[atlas.valid], [0, 1, 0], atol=1e-6)
-    inside = atlas.position[atlas.valid]
+    assert np.allclose(atlas.normal, [0, 1, 0], atol=1e-6)
+    inside = atlas.position
     assert inside[:, 0].min() >= -1e-6 and inside[:, 0].max() <= 2 + 1e-6 and np.allclose(inside[:, 1], 0)
+
+
+def dilate(values, known, texels=2):
+    """Brute-force reference: every unknown texel with known 8-neighbours takes their mean, ``texels`` times."""
+    values, known = values.copy(), known.copy()
+    for _ in range(texels):
+        grown = values.copy()
+        grow = np.zeros_like(known)
+        for y, x in zip(*np.nonzero(~known)):
+            window = (slice(max(y - 1, 0), y + 2), slice(max(x - 1, 0), x + 2))
+            if known[window].any():
+                grown[y, x] = values[window][known[window]].mean(axis=0)
+                grow[y, x] = True
+        values, known = grown, known | grow
+    return values
 
 
 def test_dilation_pads_two_texels_only():
@@ -35,6 +50,16 @@ def test_dilation_pads_two_texels_only():
     values[4, 4], known[4, 4] = 5.0, True
     padded = dilate(values, known, texels=2)
     assert (padded[2:7, 2:7] == 5.0).all() and (padded[:2] == 0).all() and (padded[:, 7:] == 0).all()
+
+
+def test_dilation_weights_equal_dilating_the_whole_atlas(rng):
+    known = rng.random((24, 24)) < 0.15
+    values = rng.random((24, 24, 3)) * known[..., None]
+    texels = rng.choice(24 * 24, 200, replace=False)
+    operator = dilation_weights(known, texels)
+    np.testing.assert_allclose(operator @ values.reshape(-1, 3), dilate(values, known).reshape(-1, 3)[texels],
+                               atol=1e-12)
+    assert set(np.unique(operator.indices)) <= set(np.flatnonzero(known))  # only known texels are read
 
 
 @pytest.fixture

@@ -7,7 +7,13 @@ camera sees it (visibility against a depth map ray-cast from the mesh, like a sh
 weighted by w = cos(alpha) cos(beta) (alpha: angle to the camera's axis, beta: angle between
 the view direction and the normal), and the weighted average over cameras is the texel's
 radiance. Cameras and geometry are static, so each camera's footprint (seen texels, bilinear
-taps, weights) is computed once and every update is a weighted gather. A dilation over the 8 neighbours, 2 texels wide, pads the charts against seams.
+taps, weights) is computed once, the weights are normalised once, and every update is one gather
+kernel over the seen texels (:class:`AtlasProjection`).
+
+A dilation over the 8 neighbours, 2 texels wide, pads the charts against seams. The server reads
+the padded atlas only where its cube maps look it up, so :func:`dilation_weights` gives the
+dilation as an exact sparse linear operator at those texels instead of dilating every texel of
+every update.
 """
 
 from __future__ import annotations
@@ -16,8 +22,10 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
+import scipy.sparse
 import xatlas
 
+from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
 from arlight.core.cameras import Camera, camera_rays, pixel_grid
 from arlight.core.mesh import TriangleMesh
@@ -62,7 +70,7 @@ def unwrap(mesh: TriangleMesh) -> AtlasMesh:
 
 
 def rasterise(unwrapped: AtlasMesh, resolution: int) -> RadianceAtlas:
-    """Per-texel position, normal and area of the unwrapped mesh (radiance zero)."""
+    """The surface texels of the unwrapped mesh at ``resolution``^2: position, normal, area (radiance zero)."""
     position = np.zeros((resolution, resolution, 3), np.float32)
     normal = np.zeros((resolution, resolution, 3), np.float32)
     area = np.zeros((resolution, resolution), np.float32)
@@ -89,7 +97,7 @@ def rasterise(unwrapped: AtlasMesh, resolution: int) -> RadianceAtlas:
         n = np.cross(p[1] - p[0], p[2] - p[0])
         normal[rows, columns] = n / np.linalg.norm(n)
         area[rows, columns] = world_area / uv_area
-    return RadianceAtlas(position, normal, area, np.zeros_like(position))
+    return RadianceAtlas.from_images(position, normal, area)
 
 
 def depth_map(unwrapped: AtlasMesh, camera: Camera, world_from_camera: np.ndarray) -> np.ndarray:
@@ -101,32 +109,22 @@ def depth_map(unwrapped: AtlasMesh, camera: Camera, world_from_camera: np.ndarra
 
 @dataclass
 class CameraFootprint:
-    """Where one static camera sees the atlas: the seen texels (K,) (flat indices), the four
-    bilinear taps (K, 4) into the camera's flattened image, their weights (K, 4), and the
-    texel's weight w = cos(alpha) cos(beta) (K,)."""
+    """Where one static camera sees the atlas: the seen texels (S,) (indices into the atlas's
+    texel lists), the top-left bilinear tap (S,) into the camera's flattened image, the tap's
+    fractions (S, 2) (x, y), and the texel's weight w = cos(alpha) cos(beta) (S,)."""
 
     texels: np.ndarray
-    taps: np.ndarray
-    tap_weights: np.ndarray
+    pixel: np.ndarray
+    fraction: np.ndarray
     weight: np.ndarray
-    _device: tuple | None = field(default=None, repr=False)
-
-    def device(self) -> tuple:
-        """The footprint as Dr.Jit arrays (converted once): texels, taps (4), tap weights (4), weight."""
-        if self._device is None:
-            mi = mitsuba()
-            self._device = (mi.UInt32(self.texels), [mi.UInt32(self.taps[:, t]) for t in range(4)],
-                            [mi.Float(self.tap_weights[:, t]) for t in range(4)], mi.Float(self.weight))
-        return self._device
 
 
 def footprint(atlas: RadianceAtlas, camera: Camera, world_from_camera: np.ndarray, distance: np.ndarray,
               tolerance: float = 0.02) -> CameraFootprint:
     """The texels ``camera`` sees (distance to the camera within ``tolerance`` of its depth map,
     like a shadow-map test) with their bilinear taps and weights w = cos(alpha) cos(beta)."""
-    flat = np.flatnonzero(atlas.valid.ravel())
-    points = atlas.position.reshape(-1, 3)[flat].astype(np.float64)
-    normals = atlas.normal.reshape(-1, 3)[flat].astype(np.float64)
+    points = atlas.position.astype(np.float64)
+    normals = atlas.normal.astype(np.float64)
     local = transform_points(invert(world_from_camera), points)
     pixels, front = camera.project(local)
     length = np.linalg.norm(local, axis=1)
@@ -142,46 +140,91 @@ def footprint(atlas: RadianceAtlas, camera: Camera, world_from_camera: np.ndarra
     x = np.clip(pixels[seen, 0], 0, w - 1)
     y = np.clip(pixels[seen, 1], 0, h - 1)
     x0, y0 = np.minimum(x.astype(int), w - 2), np.minimum(y.astype(int), h - 2)
-    fx, fy = x - x0, y - y0
-    taps = np.stack([y0 * w + x0, y0 * w + x0 + 1, (y0 + 1) * w + x0, (y0 + 1) * w + x0 + 1], axis=1)
-    tap_weights = np.stack([(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy], axis=1)
-    return CameraFootprint(flat[seen].astype(np.uint32), taps.astype(np.uint32), tap_weights.astype(np.float32),
+    return CameraFootprint(np.flatnonzero(seen), (y0 * w + x0).astype(np.uint32),
+                           np.stack([x - x0, y - y0], axis=1).astype(np.float32),
                            (cos_alpha * cos_beta)[seen].astype(np.float32))
 
 
-def project_frames(atlas: RadianceAtlas, footprints: list[CameraFootprint], images: list[np.ndarray]
-                   ) -> tuple[np.ndarray, np.ndarray]:
-    """Weighted average radiance (R, R, 3) of the texels over the cameras' HDR images
-    (H, W, 3) each, and the weight sum (R, R). Runs as Dr.Jit gathers and scatters."""
-    mi = mitsuba()
-    import drjit as dr
+class AtlasProjection:
+    """The cameras' footprints merged into one gather kernel over the texels some camera sees.
 
-    size = atlas.area.size
-    total = dr.zeros(mi.Color3f, size)
-    weights = dr.zeros(mi.Float, size)
-    for fp, image in zip(footprints, images):
-        pixels = mi.Color3f(*np.asarray(image, np.float32).reshape(-1, 3).T)
-        index, taps, tap_weights, weight = fp.device()
-        sampled = dr.zeros(mi.Color3f, len(fp.texels))
-        for tap, tap_weight in zip(taps, tap_weights):
-            sampled += tap_weight * dr.gather(mi.Color3f, pixels, tap)
-        dr.scatter_add(total, weight * sampled, index)
-        dr.scatter_add(weights, weight, index)
-    dr.eval(total, weights)
-    weight_np = np.asarray(weights)
-    radiance = np.asarray(total).T / np.maximum(weight_np, 1e-12)[:, None]
-    return radiance.reshape(atlas.position.shape).astype(np.float32), weight_np.reshape(atlas.area.shape)
+    For texel t and camera c the weight w_c(t) / sum_c w_c(t) is fixed (static cameras and
+    geometry), so the weighted average of eq. (thesis 5.2.1) is sum_c w_c(t) / W(t) * bilinear_c(t)
+    without scatters or a division per update. ``seen``: (K,) bool over the atlas's texels;
+    :meth:`__call__` returns the radiance of the seen texels in their order."""
+
+    def __init__(self, footprints: list[CameraFootprint], widths: list[int], count: int) -> None:
+        total = np.zeros(count)
+        for fp in footprints:
+            np.add.at(total, fp.texels, fp.weight)
+        self.seen = total > 0
+        position = np.cumsum(self.seen) - 1  # atlas texel -> index among the seen ones
+        seen_count = int(self.seen.sum())
+        self._cameras = []
+        for fp, width in zip(footprints, widths):
+            index = position[fp.texels]
+            pixel = np.zeros(seen_count, np.uint32)
+            fraction = np.zeros((seen_count, 2), np.float32)
+            weight = np.zeros(seen_count, np.float32)
+            pixel[index], fraction[index], weight[index] = fp.pixel, fp.fraction, fp.weight / total[fp.texels]
+            self._cameras.append((device_arrays.uints(pixel), device_arrays.floats(fraction[:, 0]),
+                                  device_arrays.floats(fraction[:, 1]), device_arrays.floats(weight), width))
+
+    def __call__(self, images: list[np.ndarray]):
+        """Radiance (mi.Color3f, one lane per seen texel) from one HDR image (H, W, 3) per camera."""
+        mi = mitsuba()
+        import drjit as dr
+
+        channels = [mi.Float(0.0)] * 3
+        for (pixel, fx, fy, weight, width), image in zip(self._cameras, images):
+            flat = device_arrays.floats(np.asarray(image, np.float32).ravel())
+            active = weight > 0
+            for c in range(3):
+                def tap(offset: int):
+                    return dr.gather(mi.Float, flat, (pixel + offset) * 3 + c, active)
+                top, bottom = dr.lerp(tap(0), tap(1), fx), dr.lerp(tap(width), tap(width + 1), fx)
+                channels[c] = channels[c] + weight * dr.lerp(top, bottom, fy)
+        radiance = mi.Color3f(*channels)
+        dr.eval(radiance)
+        return radiance
 
 
-def dilate(radiance: np.ndarray, known: np.ndarray, texels: int = 2) -> np.ndarray:
-    """Pad the charts: unknown texels next to known ones take the mean of their known 8-neighbours,
-    ``texels`` times (thesis: a range of two texels)."""
-    values, mask = radiance.copy(), known.astype(np.float32)
-    kernel = np.ones((3, 3), np.float32)
-    for _ in range(texels):
-        sums = cv2.filter2D(values * mask[..., None], -1, kernel, borderType=cv2.BORDER_CONSTANT)
-        counts = cv2.filter2D(mask, -1, kernel, borderType=cv2.BORDER_CONSTANT)
-        grow = (mask == 0) & (counts > 0)
-        values[grow] = sums[grow] / counts[grow, None]
-        mask = np.maximum(mask, grow.astype(np.float32))
-    return values
+NEIGHBOURS = [(dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dy or dx]
+
+
+def dilation_weights(known: np.ndarray, texels: np.ndarray, steps: int = 2) -> scipy.sparse.csr_matrix:
+    """The dilation of the atlas, read at ``texels``, as a sparse matrix (L, R * R).
+
+    known: (R, R) bool, the texels that hold a value; texels: (L,) flat row-major indices. Each of
+    ``steps`` rounds gives every unknown texel with known 8-neighbours the mean of those
+    neighbours and then counts it as known (thesis 5.2.1: a range of two texels), so row l holds
+    the weights of the known texels that make up texel l's padded value (all zero where even the
+    dilation leaves it empty)."""
+    size = known.shape[0]
+    masks = [known.astype(bool)]
+    for _ in range(steps):
+        near = cv2.dilate(masks[-1].astype(np.uint8), np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT) > 0
+        masks.append(masks[-1] | near)
+
+    def rows(flat: np.ndarray, step: int) -> scipy.sparse.csr_matrix:
+        if step == 0:
+            hit = masks[0].ravel()[flat]
+            return scipy.sparse.csr_matrix((np.ones(hit.sum()), (np.flatnonzero(hit), flat[hit])),
+                                           shape=(len(flat), size * size))
+        before = masks[step - 1].ravel()
+        y, x = np.divmod(flat, size)
+        keep = before[flat]
+        ny = y[:, None] + np.array([d[0] for d in NEIGHBOURS])
+        nx = x[:, None] + np.array([d[1] for d in NEIGHBOURS])
+        inside = (ny >= 0) & (ny < size) & (nx >= 0) & (nx < size)
+        neighbour = np.where(inside, ny * size + nx, 0)
+        usable = inside & before[neighbour] & ~keep[:, None]
+        count = usable.sum(axis=1)
+        sources = np.concatenate([flat[keep], neighbour[usable]])
+        unique, where = np.unique(sources, return_inverse=True)
+        row_of = np.concatenate([np.flatnonzero(keep), np.nonzero(usable)[0]])
+        value = np.concatenate([np.ones(keep.sum()), 1.0 / count[np.nonzero(usable)[0]]])
+        select = scipy.sparse.csr_matrix((value, (row_of, where)), shape=(len(flat), len(unique)))
+        return select @ rows(unique, step - 1)
+
+    return rows(np.asarray(texels, np.int64), steps).tocsr()

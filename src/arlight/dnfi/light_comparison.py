@@ -24,18 +24,17 @@ METHODS = ("vpl", "vpl_split", "vpl_clustered", "val", "prt")
 
 def sample_vpls(position: np.ndarray, normal: np.ndarray, area: np.ndarray, radiance: np.ndarray,
                 count: int) -> LightModel:
-    """``count`` VPLs importance-sampled by luminous intensity from an atlas (R, R, ...)."""
-    intensity = radiance * area[..., None]
+    """``count`` VPLs importance-sampled by luminous intensity from atlas texels (position,
+    normal, radiance (K, 3), area (K,)), by the inverse CDF at Hammersley points."""
+    intensity = radiance * area[:, None]
     weight = luminance(intensity) * (area > 0)
     total = float(weight.sum())
     if total <= 0:
         return LightModel(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0))
-    points = ImageDistribution(weight).sample(hammersley(count))
-    rows = np.clip(points[:, 1].astype(int), 0, weight.shape[0] - 1)
-    columns = np.clip(points[:, 0].astype(int), 0, weight.shape[1] - 1)
-    share = total / (count * weight[rows, columns])
-    return LightModel(position[rows, columns], normal[rows, columns], intensity[rows, columns] * share[:, None],
-                      area[rows, columns])
+    points = ImageDistribution(weight[None, :]).sample(hammersley(count))
+    texels = np.clip(points[:, 0].astype(int), 0, len(weight) - 1)
+    share = total / (count * weight[texels])
+    return LightModel(position[texels], normal[texels], intensity[texels] * share[:, None], area[texels])
 
 
 def cluster_vpls(vpls: LightModel, clusters: int, normal_weight: float = 0.5, iterations: int = 50) -> LightModel:
@@ -59,13 +58,13 @@ def cluster_vpls(vpls: LightModel, clusters: int, normal_weight: float = 0.5, it
                       np.bincount(label, weights=vpls.area, minlength=count)[used])
 
 
-def method_models(model: LightModel, atlases: dict, project_sh, vpl_count: int = 512) -> dict[str, LightModel]:
+def method_models(model: LightModel, frame, project_sh, vpl_count: int = 512) -> dict[str, LightModel]:
     """The five light models of the comparison. model: the server's (VALs + indirect SH);
-    atlases: the server's intermediate results (``atlas``, the seen texels' positions, normals
-    and areas; ``radiance``; ``direct``); project_sh: radiance atlas (R, R, 3) -> SH (K, 9, 3),
+    frame: the server's atlases of that update (an AtlasFrame: ``atlas``, the seen texels with
+    their radiance, and ``direct``); project_sh: texel radiance (K, 3) -> SH (objects, 9, 3),
     the server's projection."""
-    geometry = atlases["atlas"]
-    area, full, direct = geometry.area, atlases["radiance"], atlases["direct"]
+    geometry = frame.atlas
+    area, full, direct = geometry.area, geometry.radiance, frame.direct
     all_light = sample_vpls(geometry.position, geometry.normal, area, full, vpl_count)
     direct_light = sample_vpls(geometry.position, geometry.normal, area, direct, vpl_count)
     no_sh = np.zeros_like(model.sh)

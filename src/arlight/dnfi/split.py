@@ -4,6 +4,10 @@ Per colour channel, the threshold is found from a histogram of the texels' radia
 accumulating from the brightest bin down until the fraction ``tau`` of the total is reached.
 Texels above the threshold go to the direct atlas (light sources and strong indirect light),
 the rest to the indirect atlas. Per channel, so that a source in a monochrome region counts.
+
+The histogram's bins are the high bits of the float32 value itself (sign, exponent and the top
+7 mantissa bits): logarithmic bins 2^-8 = 0.4 % wide, from the smallest float to the largest,
+so it needs no pass to find the range first and the device builds it with one scatter.
 """
 
 from __future__ import annotations
@@ -12,41 +16,56 @@ import numpy as np
 
 from arlight.dnfi.atlas import RadianceAtlas
 
-BINS = 4096
+SHIFT = 15  # float32 bits dropped: 2^(32 - 15) bins
+BINS = 1 << (32 - SHIFT)
 
 
-def intensity_threshold(intensity: np.ndarray, tau: float, bins: int = BINS) -> float:
-    """The radiant intensity above which the brightest texels hold at least ``tau`` of the total.
+def bins_of(values: np.ndarray) -> np.ndarray:
+    """Histogram bin (int64) of non-negative float32 values."""
+    return (np.ascontiguousarray(values, np.float32).view(np.uint32) >> SHIFT).astype(np.int64)
 
-    intensity: (T,) non-negative values of one channel. The histogram has ``bins`` logarithmic
-    bins spanning the positive values; the threshold is the lower edge of the bin where the
-    running sum from the top first reaches ``tau``. Returns +inf if the channel is all zero.
-    """
+
+def threshold_from_histogram(sums: np.ndarray, tau: float) -> float:
+    """The lower edge of the bin where the running sum of ``sums`` (BINS,) (the intensity in each
+    bin) from the top first reaches ``tau`` of the total; +inf when the total is zero."""
     if not 0.0 < tau <= 1.0:
         raise ValueError(f"tau must be in (0, 1], got {tau}")
-    values = np.asarray(intensity, np.float64).ravel()
-    positive = values[values > 0]
-    if len(positive) == 0:
+    from_top = np.cumsum(np.asarray(sums, np.float64)[::-1])
+    if from_top[-1] <= 0:
         return float("inf")
-    low, high = positive.min(), positive.max()
-    if low == high:
-        return float(low)
-    log_low, log_high = np.log(low), np.log(high) + 1e-9
-    scale = bins / (log_high - log_low)
-    # uniform bins in log intensity, counted with bincount (np.histogram's weighted path is several
-    # times slower on the atlas's million texels)
-    index = np.minimum(((np.log(positive) - log_low) * scale).astype(np.int64), bins - 1)
-    sums = np.bincount(index, weights=positive, minlength=bins)
-    edges = np.exp(log_low + np.arange(bins + 1) / scale)
-    from_top = np.cumsum(sums[::-1])
-    index = int(np.searchsorted(from_top, tau * positive.sum() * (1 - 1e-12)))
-    return float(edges[bins - 1 - min(index, bins - 1)])
+    index = min(int(np.searchsorted(from_top, tau * from_top[-1] * (1 - 1e-12))), BINS - 1)
+    return float(np.uint32((BINS - 1 - index) << SHIFT).view(np.float32))
+
+
+def intensity_threshold(intensity: np.ndarray, tau: float) -> float:
+    """The radiant intensity above which the brightest texels hold at least ``tau`` of the total.
+
+    intensity: (T,) non-negative values of one channel. Returns +inf if the channel is all zero.
+    """
+    values = np.asarray(intensity, np.float32).ravel()
+    positive = values[values > 0]
+    return threshold_from_histogram(np.bincount(bins_of(positive), weights=positive, minlength=BINS), tau)
+
+
+def device_thresholds(intensity, tau: float) -> np.ndarray:
+    """:func:`intensity_threshold` of each channel of a device colour (mi.Color3f, one lane per
+    texel): (3,) float. The three histograms are one scatter each; only they come back."""
+    import drjit as dr
+
+    from arlight.core.backend import mitsuba
+
+    mi = mitsuba()
+    sums = dr.zeros(mi.Float, 3 * BINS)
+    for c in range(3):
+        key = dr.reinterpret_array(mi.UInt32, intensity[c]) >> SHIFT
+        dr.scatter_reduce(dr.ReduceOp.Add, sums, intensity[c], key + c * BINS, intensity[c] > 0)
+    histograms = np.asarray(sums).reshape(3, BINS)
+    return np.array([threshold_from_histogram(histograms[c], tau) for c in range(3)])
 
 
 def split_atlas(atlas: RadianceAtlas, tau: float = 0.9) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Direct and indirect radiance (R, R, 3) each, and the per-channel intensity thresholds (3,)."""
+    """Direct and indirect radiance (K, 3) each, and the per-channel intensity thresholds (3,)."""
     intensity = atlas.intensity()
-    thresholds = np.array([intensity_threshold(intensity[..., c][atlas.valid], tau) for c in range(3)])
-    direct_mask = intensity >= thresholds[None, None, :]
-    direct = np.where(direct_mask, atlas.radiance, 0.0).astype(np.float32)
+    thresholds = np.array([intensity_threshold(intensity[:, c], tau) for c in range(3)])
+    direct = np.where(intensity >= thresholds[None, :], atlas.radiance, 0.0).astype(np.float32)
     return direct, (atlas.radiance - direct).astype(np.float32), thresholds

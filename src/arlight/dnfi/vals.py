@@ -1,11 +1,17 @@
 """Virtual area lights from the direct atlas (thesis 5.2.3, figure 5.8).
 
-Importance samples of the direct atlas's intensity (2D inverse CDF at Hammersley points, so
-that a static atlas gives the same samples every frame) are clustered by k-means with a
+Importance samples of the direct atlas's luminous intensity are clustered by k-means with a
 normal-weighted distance |p - c|^2 + lambda (1 - n . n_c), warm-started from the previous
 frame's centres for temporal coherence. Every direct texel is then assigned to its nearest
 centre and each cluster integrates to a VAL: intensity I = sum L dA, area A = sum dA, normal
-= normalised sum N dA, at the cluster's centre.
+= normalised sum N dA, at the cluster's luminous centroid.
+
+The samples are drawn by randomised rounding against a fixed dither: texel t is taken
+floor(S w_t / W + u_t) times, u_t uniform and fixed per texel. That is importance sampling
+(each texel's expected count is S w_t / W, the totals S within a few), and it is stable: camera
+noise that moves w_t a little changes the count of the few texels whose u_t it crosses, where an
+inverse CDF would shift every later sample along the CDF. Sampling and integration run on the
+device over the atlas's texel lists; only the samples and the per-cluster sums come back.
 """
 
 from __future__ import annotations
@@ -14,8 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from arlight.core.colour import luminance
-from arlight.core.sampling import ImageDistribution, hammersley
+from arlight.core import device_arrays
+from arlight.core.backend import mitsuba
+from arlight.core.colour import LUMINANCE_WEIGHTS
 from arlight.core.timing import StepTimer
 from arlight.dnfi.atlas import RadianceAtlas
 from arlight.dnfi.light_model import LightModel
@@ -54,16 +61,24 @@ def nearest_centre(features: np.ndarray, centres: np.ndarray, chunk: int = 1 << 
     return out
 
 
-def kmeans(features: np.ndarray, start: np.ndarray, iterations: int) -> np.ndarray:
-    """Lloyd's iterations from ``start`` centres (M, D); empty clusters keep their centre."""
-    centres = start.copy()
+def kmeans(features: np.ndarray, start: np.ndarray, iterations: int, weights: np.ndarray | None = None) -> np.ndarray:
+    """Lloyd's iterations from ``start`` centres (M, D) on features (N, D) with optional sample
+    weights (N,); empty clusters keep their centre. Stops early once no assignment changes."""
+    centres = np.array(start, np.float64)
+    features = np.asarray(features, np.float64)
+    weights = np.ones(len(features)) if weights is None else np.asarray(weights, np.float64)
+    weighted = np.concatenate([features * weights[:, None], weights[:, None]], axis=1)
+    label = None
     for _ in range(iterations):
-        label = nearest_centre(features, centres)
-        sums = np.stack([np.bincount(label, weights=features[:, d], minlength=len(centres))
-                         for d in range(features.shape[1])], axis=1)
-        counts = np.bincount(label, minlength=len(centres))
-        filled = counts > 0
-        centres[filled] = sums[filled] / counts[filled, None]
+        new_label = nearest_centre(features, centres)
+        if label is not None and np.array_equal(new_label, label):
+            break
+        label = new_label
+        one_hot = np.zeros((len(features), len(centres)))
+        one_hot[np.arange(len(features)), label] = 1.0
+        sums = one_hot.T @ weighted  # (M, D + 1): weighted feature sums and weights
+        filled = sums[:, -1] > 0
+        centres[filled] = sums[filled, :-1] / sums[filled, -1:]
     return centres
 
 
@@ -79,32 +94,62 @@ def initial_centres(features: np.ndarray, count: int, seed: int = 0) -> np.ndarr
     return np.stack(centres)
 
 
-class TexelFeatures:
-    """The features of every surface texel of a static atlas, on the device, for assigning all
-    texels to their nearest VAL centre in one kernel per frame (the centres are data, so the
-    kernel is compiled once)."""
+SUMS = 11  # per cluster: intensity (3), area, area-weighted normal (3), luminance-weighted position (3), luminance
 
-    def __init__(self, atlas: RadianceAtlas, normal_weight: float) -> None:
-        from arlight.core.backend import mitsuba
 
-        mi = mitsuba()
-        self.flat = np.flatnonzero(atlas.valid.ravel())
-        features = clustering_features(atlas.position.reshape(-1, 3)[self.flat], atlas.normal.reshape(-1, 3)[self.flat],
-                             normal_weight).astype(np.float32)
-        self._columns = [mi.Float(features[:, d]) for d in range(features.shape[1])]
-        self.normals = atlas.normal.reshape(-1, 3)[self.flat].astype(np.float64)
+class ValExtractor:
+    """VAL extraction for one static atlas geometry: the texels' clustering features and dither
+    live on the device, so each update is a sampling kernel, k-means on the few thousand samples
+    (host), and one assignment-and-sum kernel (the centres are data, so it compiles once)."""
 
-    def nearest(self, centres: np.ndarray) -> np.ndarray:
-        """Label (K,) of the nearest centre for each surface texel (in ``flat`` order)."""
+    def __init__(self, atlas: RadianceAtlas, settings: ValSettings = ValSettings(), seed: int = 0) -> None:
+        self.settings = settings
+        self.features = clustering_features(atlas.position.astype(np.float64), atlas.normal.astype(np.float64),
+                                            settings.normal_weight)
+        self._columns = [device_arrays.floats(self.features[:, d]) for d in range(self.features.shape[1])]
+        self._position = [device_arrays.floats(atlas.position[:, d]) for d in range(3)]
+        self._normal = [device_arrays.floats(atlas.normal[:, d]) for d in range(3)]
+        self._area = device_arrays.floats(atlas.area)
+        self._dither = device_arrays.floats(np.random.default_rng(seed).random(atlas.count))
+
+    def extract(self, intensity, previous: np.ndarray | None = None,
+                timer: StepTimer | None = None) -> tuple[LightModel, np.ndarray]:
+        """VALs of the direct intensity (mi.Color3f, one lane per texel, W/sr); returns the model
+        (no SH yet) and the centres in feature space (M, 6), to pass as ``previous`` next frame.
+        ``timer`` gets the steps ``sampling``, ``kmeans`` and ``integrate_clusters``."""
         import drjit as dr
 
-        from arlight.core.backend import mitsuba
+        mi = mitsuba()
+        timer, s = timer or StepTimer(), self.settings
+        with timer.step("sampling"):
+            weight = sum(float(k) * intensity[c] for c, k in enumerate(LUMINANCE_WEIGHTS))
+            total = dr.sum(weight)
+            count = dr.floor(weight * (s.samples / dr.maximum(total, 1e-30)) + self._dither)
+            taken = dr.compress((count > 0) & (weight > 0))
+            texels = np.asarray(taken, np.int64)
+            counts = np.asarray(dr.gather(mi.Float, count, taken), np.float64)
+        if len(texels) == 0:
+            return LightModel(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)), np.zeros((0, 6))
+        with timer.step("kmeans"):
+            samples = self.features[texels]
+            clusters = min(s.clusters, len(texels))
+            warm = previous is not None and len(previous) == clusters
+            start = previous if warm else initial_centres(samples, clusters)
+            # a cold start runs to convergence, so that later frames only follow changes in the light
+            centres = kmeans(samples, start, s.iterations if warm else s.cold_iterations, counts)
+        with timer.step("integrate_clusters"):
+            sums = self._cluster_sums(intensity, weight, centres)
+        return self._lights(sums), centres
+
+    def _cluster_sums(self, intensity, weight, centres: np.ndarray) -> np.ndarray:
+        """(M, SUMS) sums over the lit texels nearest to each centre."""
+        import drjit as dr
 
         mi = mitsuba()
         data = mi.Float(np.asarray(centres, np.float32).ravel())
         dims = len(self._columns)
-        best = dr.full(mi.Float, np.inf, dr.width(self._columns[0]))
-        label = dr.zeros(mi.UInt32, dr.width(self._columns[0]))
+        best = dr.full(mi.Float, np.inf, dr.width(self._area))
+        label = dr.zeros(mi.UInt32, dr.width(self._area))
         for j in range(len(centres)):
             distance = mi.Float(0.0)
             for d, column in enumerate(self._columns):
@@ -113,67 +158,26 @@ class TexelFeatures:
             closer = distance < best
             best = dr.select(closer, distance, best)
             label = dr.select(closer, j, label)
-        return np.asarray(label).astype(np.int64)
+        lit = weight > 0
+        values = [intensity[0], intensity[1], intensity[2], self._area,
+                  *[n * self._area for n in self._normal], *[p * weight for p in self._position], weight]
+        sums = dr.zeros(mi.Float, len(centres) * SUMS)
+        for q, value in enumerate(values):
+            dr.scatter_reduce(dr.ReduceOp.Add, sums, value, label * SUMS + q, lit)
+        return np.asarray(sums, np.float64).reshape(len(centres), SUMS)
+
+    @staticmethod
+    def _lights(sums: np.ndarray) -> LightModel:
+        used = sums[:, 3] > 0
+        sums = sums[used]
+        normal = sums[:, 4:7] / np.maximum(np.linalg.norm(sums[:, 4:7], axis=1, keepdims=True), 1e-12)
+        position = sums[:, 7:10] / np.maximum(sums[:, 10:11], 1e-30)
+        return LightModel(position, normal, sums[:, :3], sums[:, 3])
 
 
 def extract_vals(atlas: RadianceAtlas, direct: np.ndarray, settings: ValSettings = ValSettings(),
-                 previous: np.ndarray | None = None, timer: StepTimer | None = None,
-                 features: TexelFeatures | None = None) -> tuple[LightModel, np.ndarray]:
-    """VALs of the direct radiance (R, R, 3); returns the model (no SH yet) and the centres in
-    feature space (M, 6), to pass as ``previous`` next frame. ``timer`` gets the steps
-    ``sampling``, ``kmeans`` and ``integrate_clusters``; ``features`` (of the same atlas
-    geometry) moves the texel assignment onto the device."""
-    timer = timer or StepTimer()
-    with timer.step("sampling"):
-        intensity = atlas.intensity(direct)
-        weight = luminance(intensity) * atlas.valid
-        if weight.sum() <= 0:
-            return LightModel(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)), np.zeros((0, 6))
-        size = weight.shape
-        points = ImageDistribution(weight).sample(hammersley(settings.samples))
-        rows = np.clip(points[:, 1].astype(int), 0, size[0] - 1)
-        columns = np.clip(points[:, 0].astype(int), 0, size[1] - 1)
-        sample_features = clustering_features(atlas.position[rows, columns], atlas.normal[rows, columns],
-                                    settings.normal_weight)
-    with timer.step("kmeans"):
-        clusters = min(settings.clusters, len(np.unique(rows * size[1] + columns)))
-        warm = previous is not None and len(previous) == clusters
-        start = previous if warm else initial_centres(sample_features, clusters)
-        # a cold start runs to convergence, so that later frames only follow changes in the light
-        centres = kmeans(sample_features, start, settings.iterations if warm else settings.cold_iterations)
-    with timer.step("integrate_clusters"):
-        if features is not None:
-            return _integrate_on_device(atlas, intensity, weight > 0, centres, features), centres
-        return _integrate(atlas, intensity, weight > 0, centres, settings), centres
-
-
-def _sums(label: np.ndarray, m: int, area: np.ndarray, intensity: np.ndarray, normals: np.ndarray,
-          centres: np.ndarray) -> LightModel:
-    """Per-cluster sums of intensity, area and area-weighted normal for labelled texels."""
-    def per_cluster(values: np.ndarray) -> np.ndarray:
-        return np.stack([np.bincount(label, weights=values[:, c], minlength=m) for c in range(3)], axis=1)
-
-    total_intensity = per_cluster(intensity)
-    total_area = np.bincount(label, weights=area, minlength=m)
-    normal = per_cluster(normals * area[:, None])
-    used = total_area > 0
-    normal = normal[used] / np.maximum(np.linalg.norm(normal[used], axis=1, keepdims=True), 1e-12)
-    return LightModel(centres[used, :3], normal, total_intensity[used], total_area[used])
-
-
-def _integrate_on_device(atlas: RadianceAtlas, intensity: np.ndarray, lit: np.ndarray, centres: np.ndarray,
-                         features: TexelFeatures) -> LightModel:
-    """:func:`_integrate` with the labels of all surface texels from the device (unlit texels
-    carry zero weight)."""
-    label = features.nearest(centres)
-    area = (atlas.area * lit).reshape(-1)[features.flat].astype(np.float64)
-    return _sums(label, len(centres), area, intensity.reshape(-1, 3)[features.flat].astype(np.float64),
-                 features.normals, centres)
-
-
-def _integrate(atlas: RadianceAtlas, intensity: np.ndarray, lit: np.ndarray, centres: np.ndarray,
-               settings: ValSettings) -> LightModel:
-    """Assign every lit texel to its nearest centre and sum intensity, area and normal per cluster."""
-    label = nearest_centre(clustering_features(atlas.position[lit], atlas.normal[lit], settings.normal_weight), centres)
-    return _sums(label, len(centres), atlas.area[lit].astype(np.float64), intensity[lit].astype(np.float64),
-                 atlas.normal[lit].astype(np.float64), centres)
+                 previous: np.ndarray | None = None, timer: StepTimer | None = None) -> tuple[LightModel, np.ndarray]:
+    """VALs of the direct radiance (K, 3) of ``atlas`` (see :meth:`ValExtractor.extract`)."""
+    intensity = atlas.intensity(direct)
+    return ValExtractor(atlas, settings).extract(mitsuba().Color3f(*[device_arrays.floats(intensity[:, c])
+                                                                     for c in range(3)]), previous, timer)

@@ -46,11 +46,11 @@ def light_model(out: Path, lights: int, resolution: int = 512, spp: int = 32):
     recording = read_rig(rig)
     server = LightServer(recording.mesh, recording.cameras, recording.object_centres,
                          ServerSettings(vals=ValSettings(clusters=lights)))
-    model, atlases = server.update(recording.images(0))
-    return scene, base_dir, model, server, atlases
+    model, frame = server.update(recording.images(0))
+    return scene, base_dir, model, server, frame
 
 
-def method_rmse(scene, base_dir, server, atlases, lights: int, resolution: tuple[int, int], truth_spp: int,
+def method_rmse(scene, base_dir, server, frame, lights: int, resolution: tuple[int, int], truth_spp: int,
                 vpl_count: int = 512) -> dict:
     """Thesis figure 5.12: each light representation rendered by the client over the path-traced
     view without the object, against the path-traced view with it (same seeds), relative RMSE
@@ -61,10 +61,10 @@ def method_rmse(scene, base_dir, server, atlases, lights: int, resolution: tuple
     renderer = ClientRenderer(scene, base_dir, camera, ClientSettings(slices_per_frame=None))
     without, with_object, delta, delta_noise = renderer.world.render_difference(
         camera, pose, RenderSettings(spp=truth_spp, seed=5))
-    model, _ = extract_vals(atlases["atlas"], atlases["direct"], ValSettings(clusters=lights))
-    model.sh = server.project_sh(atlases["indirect"])
+    model, _ = extract_vals(frame.atlas, frame.direct, ValSettings(clusters=lights))
+    model.sh = server.project_sh(frame.indirect)
     figures = {}
-    for name, candidate in method_models(model, atlases, server.project_sh, vpl_count).items():
+    for name, candidate in method_models(model, frame, server.project_sh, vpl_count).items():
         gbuffer, _ = renderer.prepare(candidate, pose)
         truth = AugmentationTruth(without, with_object, gbuffer.virtual.astype(np.float32), delta, delta_noise, None)
         region = truth.changed_region() | gbuffer.virtual
@@ -77,7 +77,7 @@ def method_rmse(scene, base_dir, server, atlases, lights: int, resolution: tuple
 def run(out: Path, frames: int = 8, resolution: tuple[int, int] = (960, 540), lights: int = 32, tile: int = 16,
         repeats: int = 3) -> dict:
     """Run the benchmark; returns the figures (also written to ``out/dnfi-client.json``)."""
-    scene, base_dir, model, server, atlases = light_model(out, lights)
+    scene, base_dir, model, server, frame = light_model(out, lights)
     camera = pinhole_for(*resolution, scene.view.fov_y_deg)
     renderer = ClientRenderer(scene, base_dir, camera, ClientSettings(tile=tile, background_spp=4))
     poses = renderer.approach(frames)
@@ -115,7 +115,7 @@ def run(out: Path, frames: int = 8, resolution: tuple[int, int] = (960, 540), li
         suffix = "" if name == "frame_ms" else "_light_pass"
         figures[f"speedup_at_start{suffix}"] = base[0][name] / per_strategy[best][0][name]
         figures[f"overhead_at_full{suffix}"] = per_strategy[best][-1][name] / base[-1][name] - 1.0
-    figures["method_rmse"] = method_rmse(scene, base_dir, server, atlases, 16, (320, 180), 256)
+    figures["method_rmse"] = method_rmse(scene, base_dir, server, frame, 16, (320, 180), 256)
     return figures
 
 

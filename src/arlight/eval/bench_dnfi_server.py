@@ -1,6 +1,8 @@
 """``arlight bench dnfi-server``: the server on the simulated Cornell rig (table 5.1 settings:
 atlas 1024^2, 4 cameras, 4k samples, 16 clusters, 20 iterations), its irradiance against path
-tracing, the VALs' jitter under static light, and the message size."""
+tracing, the VALs' jitter under static light, how closely they follow a moving light, and the
+message size; each at the thesis's tau 0.9 and at 0.3, with and without the atlas's running
+average."""
 
 from __future__ import annotations
 
@@ -18,10 +20,10 @@ from arlight.dnfi.recording import read_rig
 from arlight.dnfi.server import LightServer, ServerSettings
 from arlight.eval.machine import machine_info
 from arlight.world.builtin_scenes import builtin_scene
-from arlight.world.fisheye_rig import simulate_fisheye_rig
+from arlight.world.fisheye_rig import DynamicLight, simulate_fisheye_rig
 from arlight.world.renderer import RealityRenderer, RenderSettings
 
-STEPS = ("update_atlas_geometry", "render_depth", "camera_footprints", "dilation", "acquire_color",
+STEPS = ("update_atlas_geometry", "render_depth", "camera_footprints", "sh_setup", "dilation", "acquire_color",
          "project_into_atlas", "combine_atlas",
          "find_threshold", "split_atlas", "sampling", "kmeans", "integrate_clusters", "sh_projection")
 
@@ -68,35 +70,73 @@ def accuracy(recording, settings: ServerSettings, truth: np.ndarray, points: np.
         server, model
 
 
-def run(out: Path, frames: int = 3, resolution: int = 512, spp: int = 32, atlas: int = 1024) -> dict:
+def follow(out: Path, settings: ServerSettings, frames: int = 4, resolution: int = 256, spp: int = 16) -> list[float]:
+    """How far (mm) the VALs' centre is from the ceiling light's true centre while the light
+    slides 0.72 m over ``frames`` time steps: per frame, the intensity-weighted centre of the VALs
+    within 0.5 m of the light (inf when there is none)."""
+    scene, base_dir = builtin_scene("cornell")
+    moving = DynamicLight("ceiling_light", "move")
+    rig = out / "cornell-rig-moving"
+    simulate_fisheye_rig(scene, base_dir, rig, frames, resolution, render=RenderSettings(spp=spp), dynamic=moving)
+    recording = read_rig(rig)
+    start = np.asarray(next(e.center for e in scene.emitters if e.name == moving.emitter), np.float64)
+    server = LightServer(recording.mesh, recording.cameras, recording.object_centres, settings)
+    errors = []
+    for t in range(frames):
+        model, _ = server.update(recording.images(t), float(t))
+        truth = start + np.asarray(moving.override(t, frames)[moving.emitter].offset)
+        near = np.linalg.norm(model.positions - truth, axis=1) < 0.5
+        if not near.any():
+            errors.append(float("inf"))
+            continue
+        centre = np.average(model.positions[near], axis=0, weights=model.intensity[near].sum(1))
+        errors.append(float(np.linalg.norm(centre - truth) * 1e3))
+    return errors
+
+
+SETUP = ("update_atlas_geometry", "render_depth", "camera_footprints", "sh_setup")
+
+
+def per_update_ms(medians: dict[str, float]) -> float:
+    """The sum of the per-update steps' medians (ms)."""
+    return float(sum(ms for step, ms in medians.items() if step in STEPS and step not in SETUP))
+
+
+VARIANTS = {"tau 0.3": {"tau": 0.3}, "tau 0.9, no running average": {"smoothing": 1.0},
+            "tau 0.3, no running average": {"tau": 0.3, "smoothing": 1.0}}
+
+
+def run(out: Path, frames: int = 5, resolution: int = 512, spp: int = 32, atlas: int = 1024) -> dict:
     """Run the benchmark; returns the figures (also written to ``out/dnfi-server.json``)."""
     scene, base_dir = builtin_scene("cornell")
-    rig = out / "cornell-rig"
+    rig = out / "cornell-rig-static"
     # static light; each time step is rendered with its own seed, so frames differ only by noise
     simulate_fisheye_rig(scene, base_dir, rig, frames, resolution, render=RenderSettings(spp=spp))
     recording = read_rig(rig)
     points, probe_normals = probes(recording.object_centres[0])
     truth = path_traced_irradiance(RealityRenderer(scene, base_dir), points, probe_normals)
-    error, per_probe, jitter, server, model = accuracy(recording, ServerSettings(atlas=atlas), truth, points,
-                                                       probe_normals, frames)
-    by_tau = {}
-    for tau in (0.3, 0.6):  # in this scene the lights hold only about 15 % of the atlas's intensity
-        e, _, j, _, _ = accuracy(recording, ServerSettings(atlas=atlas, tau=tau), truth, points, probe_normals, frames)
-        by_tau[str(tau)] = {"irradiance_rel_error": e, "val_jitter_mm": j}
+    settings = ServerSettings(atlas=atlas)
+    error, per_probe, jitter, server, model = accuracy(recording, settings, truth, points, probe_normals, frames)
+    variants = {}
+    for name, change in VARIANTS.items():
+        variant = ServerSettings(atlas=atlas, **change)
+        e, _, j, variant_server, _ = accuracy(recording, variant, truth, points, probe_normals, frames)
+        variants[name] = {"irradiance_rel_error": e, "val_jitter_mm": j, "follow_error_mm": follow(out, variant),
+                          "total_ms": per_update_ms(variant_server.timer.medians_ms())}
     medians = server.timer.medians_ms()
-    setup = ("update_atlas_geometry", "render_depth", "camera_footprints")
-    per_update = [s for s in STEPS if s not in setup]
     return {
         "machine": machine_info(), "backend": machine_info()["backend"],
         "settings": {"atlas": atlas, "cameras": len(recording.cameras), "image": resolution, "samples": 4096,
-                     "clusters": 16, "iterations": 20, "tau": 0.9, "frames": frames},
+                     "clusters": 16, "iterations": 20, "tau": settings.tau, "smoothing": settings.smoothing,
+                     "frames": frames},
         "steps_ms": {k: medians[k] for k in STEPS if k in medians},
-        "total_ms": float(sum(medians[k] for k in per_update if k in medians)),
-        "setup_ms": float(sum(medians[s] for s in setup)),
+        "total_ms": per_update_ms(medians),
+        "setup_ms": float(sum(medians[s] for s in SETUP)),
         "irradiance_rel_error": error,
         "irradiance_rel_error_per_probe": per_probe,
         "val_jitter_mm": jitter,
-        "other_tau": by_tau,
+        "follow_error_mm": follow(out, settings),
+        "variants": variants,
         "bytes_per_model": len(encode(model)),
         "vals": model.count,
     }
@@ -110,8 +150,11 @@ def table(figures: dict) -> Table:
             ("setup_ms (atlas geometry, depth maps, footprints; once)", f"{figures['setup_ms']:.0f}", ""),
             ("irradiance_rel_error (median of 9 probes)", f"{figures['irradiance_rel_error']:.1%}", "<= 10 %"),
             ("val_jitter_mm (static light)", f"{figures['val_jitter_mm']:.2f}", "<= 1"),
-            *[(f"  at tau {tau}: error / jitter mm", f"{v['irradiance_rel_error']:.1%} / {v['val_jitter_mm']:.1f}", "")
-              for tau, v in figures["other_tau"].items()],
+            ("follow_error_mm (moving light, per frame)", " ".join(f"{e:.0f}" for e in figures["follow_error_mm"]), ""),
+            *[(f"  {name}: ms / error / jitter mm / follow mm",
+               f"{v['total_ms']:.0f} / {v['irradiance_rel_error']:.1%} / {v['val_jitter_mm']:.2f} / "
+               + " ".join(f"{e:.0f}" for e in v["follow_error_mm"]), "")
+              for name, v in figures["variants"].items()],
             ("bytes_per_model", str(figures["bytes_per_model"]), "32 + 32 M + 108 K")]
     for name, ms in figures["steps_ms"].items():
         rows.append((f"  {name}", f"{ms:.1f}", ""))
