@@ -98,3 +98,40 @@ def test_path_traced_irradiance_matches_the_form_factor(monkeypatch):
                                np.array([[0, 1.0, 0]]), samples=1 << 16)
     expected = np.pi * 20.0 * 4 * corner_form_factor(0.25, 0.25, 1.0)  # E = pi L F
     np.testing.assert_allclose(e[0], expected, rtol=0.03)
+
+
+def test_objects_pass_light_to_each_other(tmp_path, monkeypatch):
+    """Object 1 shows up in object 0's SH as a diffuse surface lit by its total light of the last
+    update: against Monte Carlo rays from object 0's centre to object 1's mesh, projected to SH."""
+    from arlight.core import sh
+    from arlight.core.backend import mitsuba
+    from arlight.core.sampling import sample_uniform_sphere
+    from arlight.dnfi.server import LightServer
+
+    monkeypatch.setenv("ARLIGHT_CACHE", str(tmp_path / "cache"))
+    blobs = [{"name": f"blob{k}", "mesh": "builtin:object", "material": "white", "position": (x, 0.0, 1.5),
+              "scale": 0.4} for k, x in enumerate((1.2, 1.8))]
+    scene = box_room(emitters=[LIGHT], virtual=blobs)
+    simulate_fisheye_rig(scene, BASE, tmp_path / "rig", frames=1, resolution=96, render=RenderSettings(spp=8))
+    recording = read_rig(tmp_path / "rig")
+    assert len(recording.objects) == 2
+    server = LightServer.for_recording(recording, ServerSettings(atlas=96, tau=0.3, vals=ValSettings(clusters=4)))
+    first, _ = server.update(recording.images(0))  # the others are still dark: no total light yet
+    lit_by = server.lookups.total[1].copy()
+    second, _ = server.update(recording.images(0))  # the same frames: only the reflections differ
+    reflected = second.sh[0].astype(np.float64) - first.sh[0]
+
+    mi = mitsuba()
+    other = mi.load_dict({"type": "scene", "object": recording.objects[1].mesh.to_mitsuba("blob1")})
+    directions = sample_uniform_sphere(np.random.default_rng(0).random((400_000, 2)))
+    origin = np.broadcast_to(recording.object_centres[0], directions.shape).astype(np.float32)
+    si = other.ray_intersect(mi.Ray3f(mi.Point3f(*origin.T), mi.Vector3f(*directions.astype(np.float32).T)))
+    hit = np.asarray(si.is_valid())
+    normal = np.asarray(si.n).T[hit]
+    normal *= -np.sign(np.sum(normal * directions[hit], axis=1, keepdims=True))
+    radiance = 0.5 / np.pi * sh.evaluate(sh.irradiance_from_radiance(lit_by), normal)
+    expected = 4 * np.pi / len(directions) * sh.basis(directions[hit]).T @ radiance  # Monte Carlo SH projection
+    assert hit.mean() > 0.02 and expected[0].min() > 0
+    np.testing.assert_allclose(reflected[0], expected[0], rtol=0.1)  # the DC term: the reflected light's amount
+    assert np.dot(reflected[1:4, 0], expected[1:4, 0]) > 0.9 * np.linalg.norm(reflected[1:4, 0]) * np.linalg.norm(
+        expected[1:4, 0])  # and it comes from object 1's side

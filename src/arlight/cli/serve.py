@@ -47,8 +47,7 @@ def serve(
     except (SceneError, RecordingError) as error:
         console.print(f"[red]error:[/red] {error}")
         raise typer.Exit(1) from error
-    server_pipeline = LightServer(recording.mesh, recording.cameras, recording.object_centres,
-                                  ServerSettings(atlas=atlas))
+    server_pipeline = LightServer.for_recording(recording, ServerSettings(atlas=atlas))
 
     async def main() -> None:
         async with LightModelServer(token, host, port) as server:

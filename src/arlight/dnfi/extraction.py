@@ -23,7 +23,7 @@ def extract(recording: RigRecording, out: Path, settings: ServerSettings = Serve
             on_frame: Callable[[], None] | None = None) -> tuple[list[LightModel], LightServer]:
     """One LightModel per time step of the recording, appended to ``out/models.arlm`` as it is made."""
     out.mkdir(parents=True, exist_ok=True)
-    server = LightServer(recording.mesh, recording.cameras, recording.object_centres, settings)
+    server = LightServer.for_recording(recording, settings)
     models = []
     with open(out / STREAM, "wb") as stream:
         for index in range(len(recording.frames)):

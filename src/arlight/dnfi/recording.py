@@ -4,7 +4,7 @@ as ``arlight simulate --device fisheye`` writes it or a real calibrated rig woul
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -22,12 +22,25 @@ class RecordingError(ValueError):
 
 
 @dataclass
+class VirtualObject:
+    """A virtual object as the server sees it: its placed world-space mesh and diffuse albedo
+    (3,) in [0, 1], for the light it passes to the other objects."""
+
+    mesh: TriangleMesh
+    albedo: np.ndarray
+
+
+@dataclass
 class RigRecording:
+    """object_centres: (n, 3) metres; objects: their meshes and albedos, in the same order,
+    where the recording has them (else empty)."""
+
     root: Path
     cameras: list[tuple[Camera, np.ndarray]]
     mesh: TriangleMesh
     object_centres: np.ndarray
     frames: list[list[Path]]
+    objects: list[VirtualObject] = field(default_factory=list)
 
     def images(self, index: int) -> list[np.ndarray]:
         """The HDR frames (H, W, 3) of time step ``index``, one per camera."""
@@ -48,7 +61,13 @@ def read_rig(root: str | Path) -> RigRecording:
             cameras.append((model(**intrinsics), np.asarray(entry["world_from_camera"], np.float64)))
         frames = [[root / image for image in frame["images"]] for frame in data["frames"]]
         mesh = load_mesh(root / data["mesh"], smooth=False)
-        centres = np.asarray(data.get("objects", []), np.float64).reshape(-1, 3)
+        entries = data.get("objects", [])
+        # an object is its centre [x, y, z], or {"centre", "mesh", "albedo"} with its placed mesh
+        centres = np.asarray([e["centre"] if isinstance(e, dict) else e for e in entries], np.float64).reshape(-1, 3)
+        objects = [VirtualObject(load_mesh(root / e["mesh"], smooth=False), np.asarray(e["albedo"], np.float64))
+                   for e in entries if isinstance(e, dict) and "mesh" in e]
+        if objects and len(objects) != len(centres):
+            raise RecordingError(f"{path}: either every object or none has a mesh")
     except FileNotFoundError as error:
         raise RecordingError(f"{path}: no such file") from error
     except (KeyError, TypeError, ValueError) as error:
@@ -57,4 +76,4 @@ def read_rig(root: str | Path) -> RigRecording:
         raise RecordingError(f"{path}: malformed ({type(error).__name__}: {error})") from error
     if not frames or any(len(f) != len(cameras) for f in frames):
         raise RecordingError(f"{path}: every frame needs one image per camera")
-    return RigRecording(root, cameras, mesh, centres, frames)
+    return RigRecording(root, cameras, mesh, centres, frames, objects)

@@ -4,12 +4,13 @@ cameras and the room's mesh to a LightModel per update.
 Once: unwrap and rasterise the atlas (``update_atlas_geometry``), ray-cast each camera's depth
 map (``render_depth``), find each camera's footprint in the atlas and merge them into one
 projection (``camera_footprints``), and, per virtual object, the atlas texels its 6 x 32^2 cube
-map looks up with the dilation at those texels (``sh_setup``). Per update: take the frames
+map looks up with the dilation at those texels, and the other objects it sees (``sh_setup``,
+:mod:`arlight.dnfi.cube_lookups`). Per update: take the frames
 (``acquire_color``), project them into the atlas (``project_into_atlas``, the weighted average
 included) and form the intensities (``combine_atlas``), find the split threshold
 (``find_threshold``) and split (``split_atlas``), extract VALs (``sampling``, ``kmeans``,
-``integrate_clusters``), and read the dilated indirect atlas through each cube map into SH
-(``dilation``, ``sh_projection``).
+``integrate_clusters``), and read the dilated atlas through each cube map into SH, with the
+light the other virtual objects reflect (``dilation``, ``sh_projection``).
 
 Every per-update step runs on the device over the texels some camera sees; what comes back to
 the host is the split histograms, the VAL samples, the per-cluster sums and the few thousand
@@ -23,14 +24,16 @@ from functools import cached_property
 
 import numpy as np
 
-from arlight.core import cubemap, device_arrays, sh
+from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
 from arlight.core.cameras import Camera
 from arlight.core.mesh import TriangleMesh
 from arlight.core.timing import StepTimer
 from arlight.dnfi.atlas import RadianceAtlas
-from arlight.dnfi.atlas_builder import AtlasProjection, depth_map, dilation_weights, footprint, rasterise, unwrap
+from arlight.dnfi.atlas_builder import AtlasProjection, depth_map, footprint, rasterise, unwrap
+from arlight.dnfi.cube_lookups import CubeMapLookups
 from arlight.dnfi.light_model import LightModel
+from arlight.dnfi.recording import RigRecording, VirtualObject
 from arlight.dnfi.split import device_thresholds
 from arlight.dnfi.vals import ValExtractor, ValSettings
 
@@ -84,7 +87,10 @@ class LightServer:
     """Turns camera frames into LightModels; keeps the k-means centres between updates."""
 
     def __init__(self, mesh: TriangleMesh, cameras: list[tuple[Camera, np.ndarray]], object_centres: np.ndarray,
-                 settings: ServerSettings = ServerSettings(), timer: StepTimer | None = None) -> None:
+                 settings: ServerSettings = ServerSettings(), timer: StepTimer | None = None,
+                 objects: list[VirtualObject] | None = None) -> None:
+        """objects: the virtual objects' meshes and albedos (in the order of ``object_centres``),
+        for the light they pass to each other; without them each object sees the room alone."""
         self.settings, self.cameras = settings, cameras
         self.object_centres = np.asarray(object_centres, np.float64).reshape(-1, 3)
         self.timer = timer or StepTimer()
@@ -102,41 +108,20 @@ class LightServer:
             self.atlas = surface.subset(np.flatnonzero(self.projection.seen))
             self._area = device_arrays.floats(self.atlas.area)
         with self.timer.step("sh_setup"):
-            self._sh_support, self._sh_matrices = self._sh_lookups()
-            self._sh_support_device = device_arrays.uints(self._sh_support)
+            self.lookups = CubeMapLookups(self.atlas, self.mesh, self.object_centres, objects, settings.cube)
+            self._support = device_arrays.uints(self.lookups.support)
         self._vals = ValExtractor(self.atlas, settings.vals)
 
-    def _sh_lookups(self) -> tuple[np.ndarray, np.ndarray]:
-        """The seen texels the objects' cube maps read through the dilation (S,), and per object
-        the matrix (9, S) from their radiance to SH (eq. 5.7 and 5.9 with the dilation folded in)."""
-        s, size = self.settings, self.settings.atlas
-        directions = cubemap.texel_directions(s.cube).reshape(-1, 3)
-        projection = sh.projection_weights(s.cube).astype(np.float64)
-        known = self.atlas.image(np.ones(self.atlas.count, bool), fill=False)
-        seen_index = np.full(size * size, -1, np.int64)
-        seen_index[self.atlas.texels] = np.arange(self.atlas.count)
-        supports, weights = [], []
-        for centre in self.object_centres:
-            _, uv, hit = self.mesh.trace(np.broadcast_to(centre, directions.shape), directions)
-            texel = np.clip((uv * size).astype(int), 0, size - 1)
-            dilated = dilation_weights(known, texel[:, 1] * size + texel[:, 0])
-            columns = np.unique(dilated.indices)
-            supports.append(columns)
-            weights.append((dilated[:, columns].T @ (projection * hit[None, :]).T).T)  # (9, columns)
-        support = np.unique(np.concatenate(supports)) if supports else np.zeros(0, np.int64)
-        matrices = np.zeros((len(supports), 9, len(support)))
-        for k, (columns, weight) in enumerate(zip(supports, weights)):
-            matrices[k][:, np.searchsorted(support, columns)] = weight
-        return seen_index[support], matrices
+    @classmethod
+    def for_recording(cls, recording: RigRecording, settings: ServerSettings = ServerSettings()) -> LightServer:
+        """The server of a rig recording: its mesh, cameras, objects' centres and meshes."""
+        return cls(recording.mesh, recording.cameras, recording.object_centres, settings, objects=recording.objects)
 
     def project_sh(self, radiance: np.ndarray) -> np.ndarray:
-        """Radiance SH (K, 9, 3) around each object's centre of per-texel radiance (texels, 3) of
-        this server's atlas: the dilated atlas seen through a cube map from the centre."""
-        return self._sh_of_support(np.asarray(radiance)[self._sh_support])
-
-    def _sh_of_support(self, values: np.ndarray) -> np.ndarray:
-        """SH (K, 9, 3) from the radiance (S, 3) of the texels the cube maps read."""
-        return (self._sh_matrices @ np.asarray(values, np.float64)).astype(np.float32)
+        """Radiance SH (objects, 9, 3) around each object's centre of per-texel radiance (K, 3)
+        of this server's atlas: the dilated atlas seen through a cube map from the centre (the
+        room alone, without the other objects' reflections)."""
+        return self.lookups.room_sh(np.asarray(radiance)[self.lookups.support])
 
     def _average(self, radiance):
         """The running average of the atlas's radiance with this frame's, restarted at texels
@@ -179,11 +164,12 @@ class LightServer:
             dr.eval(direct, direct_intensity)
             dr.sync_thread()
         model, self._centres = self._vals.extract(direct_intensity, self._centres, t)
-        with t.step("dilation"):  # the dilated indirect atlas, where the cube maps read it
-            read = [dr.gather(mi.Float, radiance[c] - direct[c], self._sh_support_device) for c in range(3)]
-            indirect = device_arrays.host(mi.Color3f(*read))
+        with t.step("dilation"):  # the dilated atlas, where the cube maps read it
+            total = device_arrays.host(mi.Color3f(*[dr.gather(mi.Float, radiance[c], self._support) for c in range(3)]))
+            indirect = total - device_arrays.host(mi.Color3f(*[dr.gather(mi.Float, direct[c], self._support)
+                                                              for c in range(3)]))
         with t.step("sh_projection"):
-            model.sh = self._sh_of_support(indirect)
+            model.sh = self.lookups.update(indirect, total)
         model.sequence, model.timestamp = self.sequence, timestamp
         self.sequence += 1
         return model, AtlasFrame(self.atlas, radiance, direct, thresholds)

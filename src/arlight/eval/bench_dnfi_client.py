@@ -44,8 +44,7 @@ def light_model(out: Path, lights: int, resolution: int = 512, spp: int = 32):
     rig = out / "cornell-rig"
     simulate_fisheye_rig(scene, base_dir, rig, 1, resolution, render=RenderSettings(spp=spp))
     recording = read_rig(rig)
-    server = LightServer(recording.mesh, recording.cameras, recording.object_centres,
-                         ServerSettings(vals=ValSettings(clusters=lights)))
+    server = LightServer.for_recording(recording, ServerSettings(vals=ValSettings(clusters=lights)))
     model, frame = server.update(recording.images(0))
     return scene, base_dir, model, server, frame
 

@@ -59,7 +59,7 @@ def accuracy(recording, settings: ServerSettings, truth: np.ndarray, points: np.
              frames: int) -> tuple[float, list[float], float | None, LightServer, LightModel]:
     """Median relative irradiance error of VALs + SH at the probes, per-probe errors, and the mean
     VAL movement (mm) between consecutive frames of a static light."""
-    server = LightServer(recording.mesh, recording.cameras, recording.object_centres, settings)
+    server = LightServer.for_recording(recording, settings)
     models = [server.update(recording.images(t), float(t))[0] for t in range(frames)]
     jitter = [np.linalg.norm(b.positions - a.positions, axis=1).mean() * 1e3 for a, b in zip(models, models[1:])
               if a.count == b.count]
@@ -80,7 +80,7 @@ def follow(out: Path, settings: ServerSettings, frames: int = 4, resolution: int
     simulate_fisheye_rig(scene, base_dir, rig, frames, resolution, render=RenderSettings(spp=spp), dynamic=moving)
     recording = read_rig(rig)
     start = np.asarray(next(e.center for e in scene.emitters if e.name == moving.emitter), np.float64)
-    server = LightServer(recording.mesh, recording.cameras, recording.object_centres, settings)
+    server = LightServer.for_recording(recording, settings)
     errors = []
     for t in range(frames):
         model, _ = server.update(recording.images(t), float(t))

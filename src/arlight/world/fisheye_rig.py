@@ -93,6 +93,18 @@ class DynamicLight:
         return {self.emitter: LightOverride(offset=tuple(t * np.asarray(self.offset)))}
 
 
+def virtual_objects(scene: Scene, renderer: RealityRenderer, out: Path) -> list[dict]:
+    """The rig's virtual objects: centre, placed mesh (written to ``out/objects/NAME.ply``) and albedo."""
+    (out / "objects").mkdir(parents=True, exist_ok=True)
+    entries = []
+    for obj, mesh in zip(scene.virtual_objects, renderer.builder.virtual_meshes().values()):
+        path = out / "objects" / f"{obj.name}.ply"
+        mesh.to_trimesh().export(path)
+        entries.append({"name": obj.name, "centre": mesh.centre.tolist(), "mesh": str(path.relative_to(out)),
+                        "albedo": list(scene.materials[obj.material].albedo)})
+    return entries
+
+
 def simulate_fisheye_rig(scene: Scene, base_dir: Path, out: Path, frames: int = 1, resolution: int = 512,
                          cameras: int = 4, lens: Lens = "equidistant", render: RenderSettings = RenderSettings(spp=64),
                          dynamic: DynamicLight | None = None, on_frame: Callable[[], None] | None = None) -> Path:
@@ -108,7 +120,7 @@ def simulate_fisheye_rig(scene: Scene, base_dir: Path, out: Path, frames: int = 
     out.mkdir(parents=True, exist_ok=True)
     real_scene_mesh(scene, base_dir).to_trimesh().export(out / "mesh.ply")
     index = {"format": "arlight-fisheye-rig", "version": 1, "scene": scene.name, "mesh": "mesh.ply",
-             "objects": [m.centre.tolist() for m in renderer.builder.virtual_meshes().values()],
+             "objects": virtual_objects(scene, renderer, out),
              "cameras": [{"name": f"cam{k}", "model": type(camera).__name__,
                           "intrinsics": {k2: v for k2, v in asdict(camera).items() if not k2.startswith("_")},
                           "world_from_camera": pose.tolist()} for k, pose in enumerate(poses)],
