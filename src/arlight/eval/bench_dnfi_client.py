@@ -83,6 +83,10 @@ def run(out: Path, frames: int = 8, resolution: tuple[int, int] = (960, 540), li
     per_strategy = {s: [] for s in STRATEGIES}
     pixels = resolution[0] * resolution[1]
     renderer.prepare(model, poses[0])  # compile the kernels
+    # static lights: the client has built every shadow map by the time the animation starts (one
+    # slice per frame would still be rendering them in the first frames, a cost both strategies
+    # share and that ``shadow_slice_update_ms`` reports on its own)
+    renderer.maps.update(model.positions, None)
     for pose in poses:
         renderer.timer = StepTimer()
         gbuffer, background = renderer.prepare(model, pose)
