@@ -50,28 +50,33 @@ def test_memorial_church_matches_debevecs_hdr():
     assert span > 1e3  # a real high dynamic range, as the church's windows and shadows have
 
 
-def test_colour_matrix_on_the_real_frobisher_colorchecker():
-    folder = require_shared("hdr-stacks/frobisher_001")
-    paths = [folder / f"IMG_{n}.jpg" for n in (2600, 2601, 2602)]
-    from arlight.dnfi.calibration import exif_exposure_time, patch_colours
+def test_colour_matrix_on_the_real_frobisher_colorchecker(tmp_path):
+    """``arlight dnfi calibrate`` on a real bracket with a ColorChecker: the fitted matrix brings
+    the patches closer to their reference values than white balance alone, and its file reads back."""
+    from typer.testing import CliRunner
 
-    entries = [(p, exif_exposure_time(p)) for p in paths]
+    from arlight.cli.main import app
+    from arlight.dnfi.calibration import Calibration, checker_centres, exif_exposure_time, patch_colours, stack_entries
+
+    folder = require_shared("hdr-stacks/frobisher_001")
+    entries = stack_entries(folder)
     assert [t for _, t in entries] == [0.125, 1.0, 8.0]
-    images, times = load_stack(entries)
-    hdr = merge_hdr(images, times, recover_response(images, times))
+    assert [exif_exposure_time(p) for p, _ in entries] == [0.125, 1.0, 8.0]
     # the classic 24-patch half of the ColorChecker Passport, located by eye in this 640x426 image
-    xs = np.array([407.5, 413.5, 419.0, 425.0, 432.0, 438.0])
-    ys = np.array([215.0, 221.0, 226.5, 232.0])
-    centres = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
-    measured = patch_colours(hdr, centres)
+    result = CliRunner().invoke(app, ["dnfi", "calibrate", str(folder), "--first", "407.5,215", "--last", "438,232",
+                                      "--out", str(tmp_path / "cal.json"), "--hdr", str(tmp_path / "merged.exr")])
+    assert result.exit_code == 0, result.output
+    calibration = Calibration.read(tmp_path / "cal.json")
+    measured = patch_colours(read_image(tmp_path / "merged.exr"), checker_centres((407.5, 215), (438, 232)))
     reference = colour_checker_reference()
-    matrix = fit_colour_matrix(measured, reference)
     white = np.linalg.norm(reference[18])
-    error = np.linalg.norm(measured @ matrix.T - reference, axis=1) / white  # relative to the white patch
+    error = np.linalg.norm(measured @ calibration.colour_matrix.T - reference, axis=1) / white
     diagonal = (reference * measured).sum(0) / (measured * measured).sum(0)  # white balance only
     error_diagonal = np.linalg.norm(measured * diagonal - reference, axis=1) / white
-    # measured 0.056 (the patches are 5 pixels wide and located by eye); 0.062 for white balance alone
+    # measured 0.055 (the patches are 5 pixels wide and located by eye); 0.062 for white balance alone
     assert np.median(error) < 0.08 and np.median(error) <= np.median(error_diagonal)
+    np.testing.assert_allclose(np.median(error), calibration.error, rtol=1e-3)
+    assert calibration.response.shape == (256, 3)
 
 
 def test_colour_matrix_is_recovered_from_checker_patches(rng):

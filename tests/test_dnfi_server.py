@@ -135,3 +135,25 @@ def test_objects_pass_light_to_each_other(tmp_path, monkeypatch):
     np.testing.assert_allclose(reflected[0], expected[0], rtol=0.1)  # the DC term: the reflected light's amount
     assert np.dot(reflected[1:4, 0], expected[1:4, 0]) > 0.9 * np.linalg.norm(reflected[1:4, 0]) * np.linalg.norm(
         expected[1:4, 0])  # and it comes from object 1's side
+
+
+def test_a_cameras_calibration_corrects_its_frames(tiny_rig, tmp_path):
+    import json
+
+    from arlight.dnfi.calibration import Calibration
+    from arlight.dnfi.recording import RecordingError
+
+    _, recording = tiny_rig
+    matrix = np.array([[0.9, 0.1, 0.0], [0.05, 1.1, -0.05], [0.0, -0.1, 1.2]])
+    (recording.root / "cam1.json").write_text(json.dumps(Calibration(np.tile(np.linspace(0, 1, 256)[:, None], 3),
+                                                                      matrix, 0.01).to_json()))
+    index = json.loads((recording.root / "rig.json").read_text())
+    index["cameras"][1]["calibration"] = "cam1.json"
+    (recording.root / "rig.json").write_text(json.dumps(index))
+    calibrated = read_rig(recording.root)
+    raw, corrected = recording.images(0), calibrated.images(0)
+    np.testing.assert_allclose(corrected[1], raw[1] @ matrix.T, rtol=1e-5, atol=1e-7)
+    np.testing.assert_array_equal(corrected[0], raw[0])  # cameras without a calibration are left alone
+    (recording.root / "cam1.json").write_text('{"response": [1, 2], "colour_matrix": "x"}')
+    with pytest.raises(RecordingError, match="cam1.json"):
+        read_rig(recording.root)

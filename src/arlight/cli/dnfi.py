@@ -55,6 +55,43 @@ def extract_command(
                   f"wrote {out / STREAM}")
 
 
+def _point(text: str) -> tuple[float, float]:
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError as error:
+        raise typer.BadParameter(f"{text!r} is not X,Y") from error
+    return x, y
+
+
+@app.command("calibrate")
+def calibrate_command(
+    stack: Path = typer.Argument(..., help="An HDRShop-style exposure list, or a folder of JPEGs with EXIF exposure times."),
+    first: str = typer.Option(..., "--first", help="Pixel X,Y of the ColorChecker's first patch (dark skin)."),
+    last: str = typer.Option(..., "--last", help="Pixel X,Y of its 24th patch (black)."),
+    out: Path = typer.Option(..., "--out", help="Calibration file to write (JSON)."),
+    hdr: Path | None = typer.Option(None, "--hdr", help="Also write the merged HDR image (EXR)."),
+) -> None:
+    """Photometric calibration of a server camera (thesis 5.1.1): response curve from an exposure
+    stack, 3x3 colour matrix from a ColorChecker in view. Name the file as a camera's
+    ``calibration`` in rig.json and its frames are colour corrected (docs/light-model.md)."""
+    from arlight.dnfi.calibration import CalibrationError, calibrate, checker_centres, stack_entries
+
+    console = Console()
+    try:
+        entries = stack_entries(stack)
+        calibration, merged = calibrate(entries, checker_centres(_point(first), _point(last)))
+    except (CalibrationError, OSError) as error:
+        console.print(f"[red]error:[/red] {error}")
+        raise typer.Exit(1) from error
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(calibration.to_json(), indent=1))
+    if hdr is not None:
+        write_image(hdr, merged)
+    console.print(f"{len(entries)} exposures; colour matrix rows "
+                  + "; ".join(" ".join(f"{v:.3f}" for v in row) for row in calibration.colour_matrix)
+                  + f"; median patch error {calibration.error:.1%} of white; wrote {out}")
+
+
 def camera_path(path: Path | None, renderer: ClientRenderer, frames: int) -> np.ndarray:
     """Poses (K, 4, 4) from a JSON file (a list of 4x4 world_from_camera matrices, OpenCV axes)
     or, without one, the approach of thesis figure 6.9 from the scene's viewpoint."""

@@ -8,7 +8,9 @@ would leak into its MergeDebevec; :func:`merge_hdr` uses weights that vanish at 
 
 from __future__ import annotations
 
+import json
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -129,3 +131,70 @@ def fit_colour_matrix(measured: np.ndarray, reference: np.ndarray) -> np.ndarray
         raise CalibrationError("need at least three patches, measured and reference alike")
     solution, *_ = np.linalg.lstsq(measured, reference, rcond=None)
     return solution.T
+
+
+def stack_entries(source: str | Path) -> list[tuple[Path, float]]:
+    """An exposure stack: an HDRShop-style list file, or a folder of JPEGs whose EXIF gives the
+    exposure times (sorted by time)."""
+    source = Path(source)
+    if source.is_file():
+        return read_exposure_list(source)
+    if not source.is_dir():
+        raise CalibrationError(f"{source}: no such exposure list or folder")
+    images = sorted(p for p in source.iterdir() if p.suffix.lower() in (".jpg", ".jpeg"))
+    if len(images) < 2:
+        raise CalibrationError(f"{source}: a stack needs at least two JPEGs with EXIF exposure times")
+    return sorted(((p, exif_exposure_time(p)) for p in images), key=lambda entry: entry[1])
+
+
+def checker_centres(first: tuple[float, float], last: tuple[float, float], columns: int = 6,
+                    rows: int = 4) -> np.ndarray:
+    """Patch centres (rows * columns, 2) (x, y) of an axis-aligned ColorChecker from the centres
+    of its first (dark skin) and last (black) patch, in reading order."""
+    xs = np.linspace(first[0], last[0], columns)
+    ys = np.linspace(first[1], last[1], rows)
+    return np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
+
+
+@dataclass
+class Calibration:
+    """A camera's photometric calibration: the inverse response (256, 3) (relative exposure per
+    8-bit value) and the colour matrix (3, 3) from its linear RGB to linear sRGB; ``error``: the
+    median patch residual relative to the white patch."""
+
+    response: np.ndarray
+    colour_matrix: np.ndarray
+    error: float
+
+    def to_json(self) -> dict:
+        return {"format": "arlight-calibration", "version": 1, "response": self.response.tolist(),
+                "colour_matrix": self.colour_matrix.tolist(), "median_patch_error": self.error}
+
+    @classmethod
+    def read(cls, path: str | Path) -> Calibration:
+        """Read a calibration file; raises :class:`CalibrationError` naming the file and key."""
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text())
+            response = np.asarray(data["response"], np.float32)
+            matrix = np.asarray(data["colour_matrix"], np.float64)
+        except FileNotFoundError as error:
+            raise CalibrationError(f"{path}: no such file") from error
+        except (KeyError, TypeError, ValueError) as error:
+            raise CalibrationError(f"{path}: malformed ({type(error).__name__}: {error})") from error
+        if response.shape != (256, 3) or matrix.shape != (3, 3) or not np.all(np.isfinite(matrix)):
+            raise CalibrationError(f"{path}: needs a (256, 3) response and a finite 3x3 colour_matrix")
+        return cls(response, matrix, float(data.get("median_patch_error", float("nan"))))
+
+
+def calibrate(entries: list[tuple[Path, float]], centres: np.ndarray) -> tuple[Calibration, np.ndarray]:
+    """Response, merged HDR image (H, W, 3) and colour matrix of a stack showing a ColorChecker
+    whose 24 patch centres (24, 2) are given."""
+    images, times = load_stack(entries)
+    response = recover_response(images, times)
+    hdr = merge_hdr(images, times, response)
+    measured = patch_colours(hdr, centres)
+    reference = colour_checker_reference()
+    matrix = fit_colour_matrix(measured, reference)
+    error = np.linalg.norm(measured @ matrix.T - reference, axis=1) / np.linalg.norm(reference[18])
+    return Calibration(response, matrix, float(np.median(error))), hdr

@@ -41,10 +41,29 @@ class RigRecording:
     object_centres: np.ndarray
     frames: list[list[Path]]
     objects: list[VirtualObject] = field(default_factory=list)
+    colour_matrices: list[np.ndarray | None] = field(default_factory=list)
 
     def images(self, index: int) -> list[np.ndarray]:
-        """The HDR frames (H, W, 3) of time step ``index``, one per camera."""
-        return [read_image(path)[..., :3] for path in self.frames[index]]
+        """The HDR frames (H, W, 3) of time step ``index``, one per camera, in linear sRGB: a
+        camera with a calibration has its colour matrix applied."""
+        images = []
+        for k, path in enumerate(self.frames[index]):
+            image = read_image(path)[..., :3]
+            matrix = self.colour_matrices[k] if k < len(self.colour_matrices) else None
+            images.append(image if matrix is None else (image @ matrix.T.astype(np.float32)))
+        return images
+
+
+def _colour_matrix(root: Path, camera: dict) -> np.ndarray | None:
+    """A camera's colour matrix from its ``calibration`` file (``arlight dnfi calibrate``), if it names one."""
+    if "calibration" not in camera:
+        return None
+    from arlight.dnfi.calibration import Calibration, CalibrationError
+
+    try:
+        return Calibration.read(root / camera["calibration"]).colour_matrix
+    except CalibrationError as error:
+        raise RecordingError(f"{root / 'rig.json'}: camera {camera.get('name', '?')}: {error}") from error
 
 
 def read_rig(root: str | Path) -> RigRecording:
@@ -52,13 +71,14 @@ def read_rig(root: str | Path) -> RigRecording:
     path = root / "rig.json"
     try:
         data = json.loads(path.read_text())
-        cameras = []
+        cameras, matrices = [], []
         for entry in data["cameras"]:
             model = MODELS.get(entry["model"])
             if model is None:
                 raise RecordingError(f"{path}: camera model {entry['model']!r} is not one of {sorted(MODELS)}")
             intrinsics = {k: tuple(v) if isinstance(v, list) else v for k, v in entry["intrinsics"].items()}
             cameras.append((model(**intrinsics), np.asarray(entry["world_from_camera"], np.float64)))
+            matrices.append(_colour_matrix(root, entry))
         frames = [[root / image for image in frame["images"]] for frame in data["frames"]]
         mesh = load_mesh(root / data["mesh"], smooth=False)
         entries = data.get("objects", [])
@@ -76,4 +96,4 @@ def read_rig(root: str | Path) -> RigRecording:
         raise RecordingError(f"{path}: malformed ({type(error).__name__}: {error})") from error
     if not frames or any(len(f) != len(cameras) for f in frames):
         raise RecordingError(f"{path}: every frame needs one image per camera")
-    return RigRecording(root, cameras, mesh, centres, frames, objects)
+    return RigRecording(root, cameras, mesh, centres, frames, objects, matrices)
