@@ -157,3 +157,20 @@ def test_a_cameras_calibration_corrects_its_frames(tiny_rig, tmp_path):
     (recording.root / "cam1.json").write_text('{"response": [1, 2], "colour_matrix": "x"}')
     with pytest.raises(RecordingError, match="cam1.json"):
         read_rig(recording.root)
+
+
+def test_a_camera_without_a_new_frame_keeps_its_last(tiny_rig):
+    from arlight.dnfi.server import LightServer
+
+    _, recording = tiny_rig
+    settings = ServerSettings(atlas=96, tau=0.3, smoothing=1.0, vals=ValSettings(clusters=4))
+    first, second = recording.images(0), recording.images(1)
+    server = LightServer.for_recording(recording, settings)
+    server.update(first)
+    _, partial = server.update([second[0], None, None, None])  # only camera 0 has a new frame
+    reference = LightServer.for_recording(recording, settings)
+    _, mixed = reference.update([second[0], *first[1:]])
+    np.testing.assert_array_equal(partial.atlas.radiance, mixed.atlas.radiance)
+    assert not np.array_equal(partial.atlas.radiance, server.update(second)[1].atlas.radiance)
+    with pytest.raises(ValueError, match="camera 1"):
+        LightServer.for_recording(recording, settings).update([second[0], None, None, None])

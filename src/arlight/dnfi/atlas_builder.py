@@ -161,6 +161,7 @@ class AtlasProjection:
         position = np.cumsum(self.seen) - 1  # atlas texel -> index among the seen ones
         seen_count = int(self.seen.sum())
         self._cameras = []
+        self._frames: list = [None] * len(footprints)  # each camera's latest frame, on the device
         for fp, width in zip(footprints, widths):
             index = position[fp.texels]
             pixel = np.zeros(seen_count, np.uint32)
@@ -170,14 +171,23 @@ class AtlasProjection:
             self._cameras.append((device_arrays.uints(pixel), device_arrays.floats(fraction[:, 0]),
                                   device_arrays.floats(fraction[:, 1]), device_arrays.floats(weight), width))
 
-    def __call__(self, images: list[np.ndarray]):
-        """Radiance (mi.Color3f, one lane per seen texel) from one HDR image (H, W, 3) per camera."""
+    def __call__(self, images: list[np.ndarray | None]):
+        """Radiance (mi.Color3f, one lane per seen texel) from one HDR image (H, W, 3) per camera;
+        a camera whose image is None (no new frame) keeps its last one. Only new frames are
+        uploaded; the one gather kernel reads every camera's current frame (cheaper on the
+        device than keeping a partial sum per camera and re-projecting just the new ones)."""
         mi = mitsuba()
         import drjit as dr
 
+        if len(images) != len(self._cameras):
+            raise ValueError(f"{len(images)} images for {len(self._cameras)} cameras")
+        for k, image in enumerate(images):
+            if image is not None:
+                self._frames[k] = device_arrays.floats(np.asarray(image, np.float32).ravel())
+            elif self._frames[k] is None:
+                raise ValueError(f"camera {k} has not delivered a frame yet")
         channels = [mi.Float(0.0)] * 3
-        for (pixel, fx, fy, weight, width), image in zip(self._cameras, images):
-            flat = device_arrays.floats(np.asarray(image, np.float32).ravel())
+        for (pixel, fx, fy, weight, width), flat in zip(self._cameras, self._frames):
             active = weight > 0
             for c in range(3):
                 def tap(offset: int):

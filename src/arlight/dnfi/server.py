@@ -140,13 +140,14 @@ class LightServer:
                             for c in range(3)])
 
     def update(self, images: list[np.ndarray], timestamp: float = 0.0) -> tuple[LightModel, AtlasFrame]:
-        """A LightModel from one HDR frame (H, W, 3) per camera, and the frame's atlases."""
+        """A LightModel from one HDR frame (H, W, 3) per camera (None: the camera has no new
+        frame and its last one stands), and the update's atlases."""
         import drjit as dr
 
         mi = mitsuba()
         t, s = self.timer, self.settings
         with t.step("acquire_color"):
-            frames = [np.ascontiguousarray(image, np.float32) for image in images]
+            frames = [None if image is None else np.ascontiguousarray(image, np.float32) for image in images]
         with t.step("project_into_atlas"):
             radiance = self.projection(frames)
             dr.sync_thread()
