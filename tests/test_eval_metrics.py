@@ -25,3 +25,22 @@ def test_noise_corrected_difference_error_sees_through_the_truths_noise():
     assert perfect["delta_rel_rmse_noise_corrected"] < 0.04
     half = difference_errors(0.5 * clean, truth)
     assert abs(half["delta_rel_rmse_noise_corrected"] - 0.5) < 0.05  # half the shadow: 50 % error
+
+
+def test_the_objects_own_pixels_do_not_count_as_a_change_of_its_surroundings():
+    """A bright object beside its shadow: a renderer whose difference image holds only the shadow
+    (the NEI augmenter's) and one that also holds the object (a path tracer's) both get the
+    shadow's error, with no ring of the blurred object around it."""
+    truth, shadow = noisy_truth(0.0)
+    mask = np.zeros((64, 64))
+    mask[10:20, 10:20] = 1.0
+    bright = np.where(mask[..., None] > 0, 3.0, 0.0)
+    full = np.where(mask[..., None] > 0, bright, shadow)  # L_{r+v} - L_r of object and shadow
+    truth = AugmentationTruth(truth.without, truth.with_object, mask, full, truth.delta_noise * 0 + 1e-6,
+                              truth.augmented_ldr)
+    shadow_only = np.where(mask[..., None] > 0, 0.0, shadow)
+    for ours in (shadow_only, full):
+        assert difference_errors(ours, truth)["delta_rel_rmse"] < 1e-6
+    assert not (truth.changed_region() & (mask > 0)).any()
+    half = difference_errors(0.5 * shadow_only, truth)["delta_rel_rmse"]
+    assert abs(half - 0.5) < 0.01

@@ -36,15 +36,17 @@ def _blur(image: np.ndarray, sigma: float) -> np.ndarray:
 
 
 def difference_errors(delta: np.ndarray, truth: AugmentationTruth, blur_px: float = BLUR_PX) -> dict:
-    """Errors of a difference image ``delta`` (H, W, 3, the truth's radiance units) in the region
-    the true difference changes clearly (above three standard errors of the blurred truth, and
+    """Errors of a difference image ``delta`` (H, W, 3, the truth's radiance units) off the true
+    object (its pixels zeroed in both images before the blur) in the region the true difference
+    changes clearly (above three standard errors of the blurred truth, and
     :meth:`AugmentationTruth.changed_region`): ``delta_rel_rmse`` of the blurred images, and
     ``delta_rel_rmse_noise_corrected`` with the blurred truth's variance (the Gaussian's squared
     weights applied to the truth's per-pixel variance) taken out of the squared error and of the
     truth's power."""
-    ours, reference = _blur(delta, blur_px), _blur(truth.delta, blur_px)
+    # off the object only, for both (a renderer's difference may or may not include the object)
+    ours, reference = _blur(truth.surroundings_delta(delta), blur_px), _blur(truth.surroundings_delta(truth.delta), blur_px)
     # sum of squared weights of a Gaussian of std s is a Gaussian of std s / sqrt(2), over 4 pi s^2
-    variance = _blur(truth.delta_noise**2, blur_px / np.sqrt(2.0)) / (4.0 * np.pi * blur_px**2)
+    variance = _blur(truth.surroundings_delta(truth.delta_noise**2), blur_px / np.sqrt(2.0)) / (4.0 * np.pi * blur_px**2)
     # where the blurred truth is not clearly above its own noise, choosing pixels by it would
     # pick the ones whose noise happens to be large, and bias every figure upwards
     region = truth.changed_region(blur_px=blur_px) & (np.abs(luminance(reference)) > 3.0 * np.sqrt(
