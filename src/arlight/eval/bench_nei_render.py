@@ -5,7 +5,9 @@ reconstructed; the scene's Bunny is inserted into orbit frames with every method
 vct) and preset (low, med, high). Each entry reports table 7.2's step times (medians over the
 measured frames, after a warm-up pass that compiles the kernels), the frame time, and its
 errors against the path-traced ground truth of the same frames; Mitsuba's differential
-rendering at the same wall time (L_r and L_{r+v} with the same seeds) gives the baseline.
+rendering at the same wall time (L_r and L_{r+v} with the same seeds) gives the baseline, and
+the ``med`` entries rendered from the simulator's true radiance (``with_true_radiance``) show
+what the LDR capture's clipped lights cost.
 Difference images are compared as :mod:`arlight.eval.augmentation_metrics` describes (blurred
 alike, and with the truth's remaining variance taken out: ``*_noise_corrected``).
 """
@@ -20,7 +22,10 @@ import numpy as np
 from rich.table import Table
 
 from arlight.capture import open_capture
+from arlight.core.image_io import read_image
 from arlight.core.materials import ObjectMaterial
+from arlight.core.pointcloud_io import PointCloud
+from arlight.core.pose import invert, transform_points
 from arlight.core.timing import StepTimer
 from arlight.eval.augmentation_metrics import BLUR_PX, augmentation_errors, difference_errors
 from arlight.eval.machine import machine_info
@@ -52,6 +57,27 @@ def simulate_office(out: Path, scan_frames: int, orbit_frames: int, resolution: 
     reconstruction = reconstruct(capture, AcquisitionSettings(gbuffer=resolution))
     write_reconstruction(reconstruction, out / "office-recon", capture)
     return scene, base_dir, capture, SimulationTruth.read(capture_dir), reconstruction.pipeline.grid.cloud()
+
+
+def true_radiance_cloud(cloud: PointCloud, truth: SimulationTruth, camera, frames: range,
+                        gains: np.ndarray) -> PointCloud:
+    """The reconstructed cloud with each sample's radiance replaced by the simulator's true HDR
+    radiance (times frame 0's gains, the reference space) from the first of ``frames`` that sees
+    it (within 2 cm of its true depth); samples no frame sees keep theirs. Rendering from it
+    separates what the LDR capture loses (clipped lights) from what the rendering gets wrong."""
+    radiance, found = cloud.radiance.copy(), np.zeros(len(cloud), bool)
+    for index in frames:
+        true_radiance, depth = truth.radiance(index), read_image(truth.root / f"{index:06d}.depth.exr")
+        depth = depth[..., 0] if depth.ndim == 3 else depth
+        local = transform_points(invert(truth.poses[index]), cloud.positions.astype(np.float64))
+        pixels, front = camera.project(local)
+        column, row = np.round(pixels[:, 0]).astype(int), np.round(pixels[:, 1]).astype(int)
+        inside = np.flatnonzero(front & (column >= 0) & (column < depth.shape[1]) & (row >= 0)
+                                & (row < depth.shape[0]) & ~found)
+        seen = inside[np.abs(local[inside, 2] - depth[row[inside], column[inside]]) < 0.02]
+        radiance[seen] = true_radiance[row[seen], column[seen]] * gains
+        found[seen] = True
+    return PointCloud(cloud.positions, cloud.normals, radiance.astype(np.float32), cloud.confidence)
 
 
 def mitsuba_equal_time(renderer: RealityRenderer, camera, poses: dict, truths: dict) -> list[dict]:
@@ -137,6 +163,14 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
         entry["mitsuba_equal_time_spp"] = point["spp"]
         entry["mitsuba_equal_time_delta_rel_rmse"] = point["delta_rel_rmse"]
         entry["mitsuba_equal_time_delta_rel_rmse_noise_corrected"] = point["delta_rel_rmse_noise_corrected"]
+    true_light = true_radiance_cloud(cloud, truth, capture.camera, range(scan_frames), gains0)
+    with_true_radiance = {}
+    for method in METHODS:  # the same renderers on the true radiance: what the capture costs
+        settings = AugmentSettings(method=method, quality=PRESETS["med"], acquisition=acquisition)
+        entry = render_entry(true_light, capture.camera, objects[tuple(PRESETS["med"].object_volume)], settings,
+                             frames, truths, gains0, 1)
+        with_true_radiance[f"{method}/med"] = {k: entry[k] for k in ("delta_rel_rmse", "delta_rel_rmse_noise_corrected",
+                                                                    "object_rel_rmse")}
     high = PRESETS["high"]
     converging = []
     for passes in progressive:
@@ -153,7 +187,8 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
             "evaluated_frames": list(frames), "truth_spp": truth_spp, "difference_blur_px": BLUR_PX,
             "truth_relative_noise_delta": float(np.mean([t.report()["relative_noise_delta"] for t in truths.values()])),
             "presets": {name: asdict(q) for name, q in PRESETS.items()},
-            "entries": entries, "mitsuba_curve": curve, "progressive_dit_high": converging}
+            "entries": entries, "mitsuba_curve": curve, "progressive_dit_high": converging,
+            "with_true_radiance": with_true_radiance}
 
 
 def table(figures: dict) -> Table:
@@ -167,6 +202,9 @@ def table(figures: dict) -> Table:
                   f"{e['delta_rel_rmse_noise_corrected']:.1%}", f"{e['object_rel_rmse']:.1%}",
                   f"{e['mitsuba_equal_time_delta_rel_rmse']:.1%} @{e['mitsuba_equal_time_spp']}spp",
                   f"{e['mitsuba_equal_time_delta_rel_rmse_noise_corrected']:.1%}")
+    for name, e in figures.get("with_true_radiance", {}).items():
+        t.add_row(f"{name} (true radiance)", "", "", f"{e['delta_rel_rmse']:.1%}",
+                  f"{e['delta_rel_rmse_noise_corrected']:.1%}", f"{e['object_rel_rmse']:.1%}", "", "")
     for point in figures["progressive_dit_high"]:
         t.add_row(f"dit/high x{point['passes']} passes", f"{point['seconds'] * 1e3:.0f}", "",
                   f"{point['delta_rel_rmse']:.1%}", f"{point['delta_rel_rmse_noise_corrected']:.1%}",
