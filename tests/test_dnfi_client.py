@@ -107,6 +107,31 @@ def test_shadow_maps_agree_with_ray_casting(client):
     assert np.mean(agree) > 0.97
 
 
+def test_lights_on_a_surface_are_not_shadowed_by_it(client):
+    """The server's VALs lie on the surfaces that emit them: on the ceiling, and at the ceiling
+    light, whose panel hangs a millimetre below the ceiling, where a cluster of panel and ceiling
+    texels puts its centroid between the two. The real shadow map must see past those surfaces:
+    its lookups agree with rays cast from the object towards each light, stopping short of it."""
+    renderer, pose = client
+    positions = np.array([[1.4, 2.4995, 1.2], [1.6, 2.4995, 1.4], [0.8, 2.5, 0.9], [2.2, 2.5, 2.0]])
+    model = LightModel(positions, np.tile([0.0, -1.0, 0.0], (4, 1)), np.ones((4, 3)), np.full(4, 0.02),
+                       sh=np.zeros((1, 9, 3)))
+    gbuffer, _ = renderer.prepare(model, pose)
+    maps, mi = renderer.maps, mitsuba()
+    points = (gbuffer.position + 0.01 * gbuffer.normal)[gbuffer.virtual].reshape(-1, 3)
+    for j in range(model.count):
+        npc, depth = maps.frusta[j].to_npc(points)
+        texel = np.clip(((npc[:, :2] + 1) / 2 * maps.resolution).astype(int), 0, maps.resolution - 1)
+        by_map = depth <= maps.real[j][texel[:, 1], texel[:, 0]] * (1 + maps.bias)
+        towards = positions[j] - points
+        distance = np.linalg.norm(towards, axis=1)
+        rays = mi.Ray3f(device_arrays.points(points), device_arrays.vectors(towards / distance[:, None]))
+        rays.maxt = mi.Float((distance - 0.03).astype(np.float32))
+        by_rays = ~np.asarray(maps.real_scene.ray_test(rays))
+        assert by_rays.mean() > 0.5  # the object sees these lights (mostly: the room has a board)
+        assert np.mean(by_map == by_rays) > 0.95, j
+
+
 def test_unshadowed_shading_is_the_light_models_irradiance(client):
     renderer, pose = client
     model = synthetic_model(12, seed=5)

@@ -23,15 +23,17 @@ METHODS = ("vpl", "vpl_split", "vpl_clustered", "val", "prt")
 
 
 def sample_vpls(position: np.ndarray, normal: np.ndarray, area: np.ndarray, radiance: np.ndarray,
-                count: int) -> LightModel:
+                count: int, shift: float = 0.0) -> LightModel:
     """``count`` VPLs importance-sampled by luminous intensity from atlas texels (position,
-    normal, radiance (K, 3), area (K,)), by the inverse CDF at Hammersley points."""
+    normal, radiance (K, 3), area (K,)), by the inverse CDF at Hammersley points rotated by
+    ``shift`` of one stratum, 1 / count (Cranley-Patterson; each shift in [0, 1) is another
+    equally good set)."""
     intensity = radiance * area[:, None]
     weight = luminance(intensity) * (area > 0)
     total = float(weight.sum())
     if total <= 0:
         return LightModel(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0))
-    points = ImageDistribution(weight[None, :]).sample(hammersley(count))
+    points = ImageDistribution(weight[None, :]).sample((hammersley(count) + shift / count) % 1.0)
     texels = np.clip(points[:, 0].astype(int), 0, len(weight) - 1)
     share = total / (count * weight[texels])
     return LightModel(position[texels], normal[texels], intensity[texels] * share[:, None], area[texels])
@@ -58,15 +60,16 @@ def cluster_vpls(vpls: LightModel, clusters: int, normal_weight: float = 0.5, it
                       np.bincount(label, weights=vpls.area, minlength=count)[used])
 
 
-def method_models(model: LightModel, frame, project_sh, vpl_count: int = 512) -> dict[str, LightModel]:
+def method_models(model: LightModel, frame, project_sh, vpl_count: int = 512, shift: float = 0.0
+                  ) -> dict[str, LightModel]:
     """The five light models of the comparison. model: the server's (VALs + indirect SH);
     frame: the server's atlases of that update (an AtlasFrame: ``atlas``, the seen texels with
     their radiance, and ``direct``); project_sh: texel radiance (K, 3) -> SH (objects, 9, 3),
-    the server's projection."""
+    the server's projection; shift: the VPL sets' rotation (see :func:`sample_vpls`)."""
     geometry = frame.atlas
     area, full, direct = geometry.area, geometry.radiance, frame.direct
-    all_light = sample_vpls(geometry.position, geometry.normal, area, full, vpl_count)
-    direct_light = sample_vpls(geometry.position, geometry.normal, area, direct, vpl_count)
+    all_light = sample_vpls(geometry.position, geometry.normal, area, full, vpl_count, shift)
+    direct_light = sample_vpls(geometry.position, geometry.normal, area, direct, vpl_count, shift)
     no_sh = np.zeros_like(model.sh)
     clustered = cluster_vpls(direct_light, model.count)
     none = np.zeros((0, 3))

@@ -97,10 +97,13 @@ def frusta_table(frusta: list[LightFrustum]) -> np.ndarray:
     return table
 
 
-def render_depths(frusta: list[LightFrustum], scene, resolution: int, clamp_near: bool) -> np.ndarray:
+def render_depths(frusta: list[LightFrustum], scene, resolution: int, clamp_near: bool,
+                  start: float = 0.0) -> np.ndarray:
     """Depth along each frustum's axis of the nearest surface of ``scene`` (Mitsuba) through each
     texel centre, all frusta in one ray cast: (K, R, R) float32, inf where nothing is hit; with
-    ``clamp_near`` surfaces before the near plane are put on it."""
+    ``clamp_near`` surfaces before the near plane are put on it. Rays begin ``start`` metres from
+    the light: a VAL sits on the surface that emits it, and that surface (or an emitter panel a
+    millimetre in front of it) must not shadow the whole frustum."""
     mi = mitsuba()
     import drjit as dr
 
@@ -110,25 +113,26 @@ def render_depths(frusta: list[LightFrustum], scene, resolution: int, clamp_near
     directions = np.concatenate([(grid * [f.tan_half, f.tan_half, 1.0]) @ f.world_from_light[:3, :3].T
                                  for f in frusta])
     lengths = np.linalg.norm(directions, axis=1)
-    origins = np.repeat(np.stack([f.world_from_light[:3, 3] for f in frusta]), len(grid), axis=0)
-    hit = scene.ray_intersect_preliminary(mi.Ray3f(device_arrays.points(origins),
-                                                   device_arrays.vectors(directions / lengths[:, None])))
+    unit = directions / lengths[:, None]
+    origins = np.repeat(np.stack([f.world_from_light[:3, 3] for f in frusta]), len(grid), axis=0) + start * unit
+    hit = scene.ray_intersect_preliminary(mi.Ray3f(device_arrays.points(origins), device_arrays.vectors(unit)))
     valid = hit.is_valid()
     dr.eval(hit.t, valid)  # together: read one by one, each would trace the rays again
-    depth = np.where(np.asarray(valid), device_arrays.host(hit.t) / lengths, np.inf).reshape(len(frusta), -1)
+    depth = np.where(np.asarray(valid), (device_arrays.host(hit.t) + start) / lengths, np.inf).reshape(len(frusta), -1)
     if clamp_near:
         depth = np.maximum(depth, np.array([f.near for f in frusta])[:, None])
     return depth.reshape(len(frusta), resolution, resolution).astype(np.float32)
 
 
 class ShadowMaps:
-    """The 2 M maps of M VALs. resolution: texels per side; bias: relative depth tolerance."""
+    """The 2 M maps of M VALs. resolution: texels per side; bias: relative depth tolerance;
+    start: metres from the light where the real map's rays begin (see :func:`render_depths`)."""
 
     def __init__(self, real_scene, virtual_scene, boxes: np.ndarray, room_corners: np.ndarray,
-                 resolution: int = 128, bias: float = 0.02) -> None:
+                 resolution: int = 128, bias: float = 0.02, start: float = 0.02) -> None:
         self.real_scene, self.virtual_scene = real_scene, virtual_scene
         self.boxes, self.room_corners = np.asarray(boxes), np.asarray(room_corners)
-        self.resolution, self.bias = resolution, bias
+        self.resolution, self.bias, self.start = resolution, bias, start
         self.frusta: list[LightFrustum] = []
         self.real = np.zeros((0, resolution, resolution), np.float32)
         self.virtual = np.zeros((0, resolution, resolution), np.float32)
@@ -170,7 +174,8 @@ class ShadowMaps:
             bounded = [j for j in lights if not self.frusta[j].everywhere]
             if bounded:
                 frusta = [self.frusta[j] for j in bounded]
-                self.real[bounded] = render_depths(frusta, self.real_scene, self.resolution, clamp_near=True)
+                self.real[bounded] = render_depths(frusta, self.real_scene, self.resolution, clamp_near=True,
+                                                   start=self.start)
                 self.virtual[bounded] = render_depths(frusta, self.virtual_scene, self.resolution, clamp_near=False)
             self.made_at[lights] = positions[lights]
             chosen += lights

@@ -49,12 +49,17 @@ def light_model(out: Path, lights: int, resolution: int = 512, spp: int = 32):
     return scene, base_dir, model, server, frame
 
 
+VPL_SHIFTS = (0.0, 0.25, 0.5, 0.75)
+
+
 def method_rmse(scene, base_dir, server, frame, lights: int, resolution: tuple[int, int], truth_spp: int,
                 vpl_count: int = 512) -> dict:
     """Thesis figure 5.12: each light representation rendered by the client over the path-traced
     view without the object, against the path-traced view with it (same seeds), relative RMSE
     over the object and the pixels it changes. The VALs (``lights`` of them) and the VPLs come
-    from the same server update."""
+    from the same server update. Where a VPL falls next to the object its 1 / r^2 peak decides
+    the error, so the VPL methods are rendered with each of ``VPL_SHIFTS``' rotated sample sets
+    and report the mean (``rel_rmse``) and the spread (``rel_rmse_each``)."""
     camera = pinhole_for(*resolution, scene.view.fov_y_deg)
     pose = look_at(np.asarray(scene.view.position), np.asarray(scene.view.look_at))
     renderer = ClientRenderer(scene, base_dir, camera, ClientSettings(slices_per_frame=None))
@@ -62,15 +67,21 @@ def method_rmse(scene, base_dir, server, frame, lights: int, resolution: tuple[i
         camera, pose, RenderSettings(spp=truth_spp, seed=5))
     model, _ = extract_vals(frame.atlas, frame.direct, ValSettings(clusters=lights))
     model.sh = server.project_sh(frame.indirect)
-    figures = {}
-    for name, candidate in method_models(model, frame, server.project_sh, vpl_count).items():
-        gbuffer, _ = renderer.prepare(candidate, pose)
-        truth = AugmentationTruth(without, with_object, gbuffer.virtual.astype(np.float32), delta, delta_noise, None)
-        region = truth.changed_region() | gbuffer.virtual
-        shaded = renderer.light(gbuffer, without.radiance, candidate, pose, "npc")
-        figures[name] = {"rel_rmse": relative_rmse(shaded.radiance, with_object.radiance, region),
-                         "lights": candidate.count}
-    return figures
+    errors: dict[str, list[float]] = {}
+    counts: dict[str, int] = {}
+    for shift in VPL_SHIFTS:
+        for name, candidate in method_models(model, frame, server.project_sh, vpl_count, shift).items():
+            if name in errors and not name.startswith("vpl"):
+                continue  # VALs and PRT do not depend on the VPL sets
+            gbuffer, _ = renderer.prepare(candidate, pose)
+            truth = AugmentationTruth(without, with_object, gbuffer.virtual.astype(np.float32), delta, delta_noise,
+                                      None)
+            region = truth.changed_region() | gbuffer.virtual
+            shaded = renderer.light(gbuffer, without.radiance, candidate, pose, "npc")
+            errors.setdefault(name, []).append(relative_rmse(shaded.radiance, with_object.radiance, region))
+            counts[name] = candidate.count
+    return {name: {"rel_rmse": float(np.mean(values)), "rel_rmse_each": values, "lights": counts[name]}
+            for name, values in errors.items()}
 
 
 def run(out: Path, frames: int = 8, resolution: tuple[int, int] = (960, 540), lights: int = 32, tile: int = 16,
