@@ -34,20 +34,28 @@ class AugmentationTruth:
     delta_noise: np.ndarray
     augmented_ldr: np.ndarray
 
+    @property
+    def object_footprint(self) -> np.ndarray:
+        """(H, W) bool: the object's pixels and their 8 neighbours. The mask samples pixel centres,
+        while the renders average rays over each pixel's square, so a pixel next to the mask
+        may be partly object."""
+        return ndimage.binary_dilation(self.mask > 0.5, np.ones((3, 3), bool))
+
     def surroundings_delta(self, delta: np.ndarray) -> np.ndarray:
-        """A difference image (H, W, C) with the object's own pixels zeroed: what the object does
+        """A difference image (H, W, C) with the object's footprint zeroed: what the object does
         to its surroundings. Blurring the full difference would spread the object's radiance into
         a ring of pixels around it and count that as a change of the surroundings."""
-        return np.where((self.mask < 0.5)[..., None] if delta.ndim == 3 else self.mask < 0.5, delta, 0.0)
+        keep = ~self.object_footprint
+        return np.where(keep[..., None] if delta.ndim == 3 else keep, delta, 0.0)
 
     def changed_region(self, threshold: float = 0.02, blur_px: float = 2.0) -> np.ndarray:
-        """Pixels outside the object where the object changes the radiance (shadows, colour
+        """Pixels off the object's footprint where the object changes the radiance (shadows, colour
         bleeding): the signed difference's luminance off the object (:meth:`surroundings_delta`),
         smoothed by a Gaussian of ``blur_px`` pixels so that Monte Carlo noise cancels, exceeds
         ``threshold`` of the frame's mean luminance. (H, W) bool."""
         smoothed = ndimage.gaussian_filter(luminance(self.surroundings_delta(self.delta)), blur_px)
         level = threshold * float(luminance(self.without.radiance).mean())
-        return (np.abs(smoothed) > level) & (self.mask < 0.5)
+        return (np.abs(smoothed) > level) & ~self.object_footprint
 
     def report(self) -> dict:
         """Noise figures: relative standard error of L_r, L_{r+v} and of delta in its changed region."""
