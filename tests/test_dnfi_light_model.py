@@ -221,3 +221,14 @@ def test_sampling_is_stable_under_noise(rng):
     again, _ = extract_vals(atlas, noisy, ValSettings(clusters=4), previous=centres)
     texel = 4.0 / 64
     assert np.linalg.norm(again.positions - model.positions, axis=1).max() < 0.05 * texel
+
+
+def test_device_thresholds_equal_the_host_histogram(rng):
+    from arlight.core import device_arrays
+    from arlight.core.backend import mitsuba
+    from arlight.dnfi.split import device_thresholds
+
+    intensity = rng.lognormal(-8, 2, (50_000, 3)).astype(np.float32) * (rng.random((50_000, 3)) > 0.1)
+    on_device = device_thresholds(mitsuba().Color3f(*[device_arrays.floats(intensity[:, c]) for c in range(3)]), 0.8)
+    # float32 atomics on the device, float64 on the host: at most one 0.4 % bin apart
+    np.testing.assert_allclose(on_device, [intensity_threshold(intensity[:, c], 0.8) for c in range(3)], rtol=0.005)
