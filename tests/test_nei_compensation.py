@@ -88,3 +88,27 @@ def test_selection_rejects_wrong_colours():
     assert selection.outcome[5, 5] in (Pair.GRADIENT, Pair.HUE_SATURATION)
     assert selection.outcome[15, 15] == Pair.ACCEPTED
     assert len(selection.u) == (selection.outcome == Pair.ACCEPTED).sum()
+
+
+def test_blurring_the_input_like_the_reference_removes_the_texture_bias(rng):
+    """A finely textured wall, its reference low-pass (as the splatted point cloud is): the sharp
+    input gives a biased transform, the input blurred like the reference the true one."""
+    import cv2
+
+    from arlight.core.colour import gamma_to_linear
+    from arlight.nei.acquisition import selection_input
+
+    h, w = 120, 160
+    texture = rng.uniform(0.05, 0.6, (h // 2, w // 2, 3))
+    radiance = cv2.resize(texture, (w, h), interpolation=cv2.INTER_NEAREST).astype(np.float32)
+    reference = cv2.blur(radiance, (5, 5))  # the reference space is the radiance itself (C = I at frame 0)
+    change = np.diag([0.8, 0.95, 1.15])  # this frame's exposure and white balance
+    ldr = np.clip(linear_to_gamma(radiance @ np.linalg.inv(change).T), 0, 1).astype(np.float32)
+    errors = {}
+    for blur in (1, 5):
+        compensator = ColourCompensator()
+        compensator.start_from(np.eye(3))
+        small = selection_input(ldr, gamma_to_linear(ldr), (w, h), blur, 2.2)
+        result = compensator.update(1, small, reference, np.ones((h, w), bool))
+        errors[blur] = np.abs(result.C - change).max()
+    assert errors[5] < 0.01 < errors[1]

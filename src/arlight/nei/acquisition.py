@@ -31,7 +31,8 @@ class AcquisitionSettings:
     for sparse samples (at the depth image's resolution) and for dense depth (resampled to the
     G-buffer, then every ``dense_stride``-th pixel in each direction, about as many samples as a
     Tango frame); capacity, cell_size: the hash grid; removal_margin: metres; gamma: the assumed
-    camera response."""
+    camera response; reference_blur: box width in capture pixels that the input is blurred by
+    before the pair selection (see :func:`selection_input`)."""
 
     gbuffer: tuple[int, int] = (320, 180)
     sparse_normals: NormalSettings = SPARSE_NORMALS
@@ -41,7 +42,33 @@ class AcquisitionSettings:
     cell_size: float = 0.005
     removal_margin: float = 0.05
     gamma: float = 2.2
+    reference_blur: int = 5
     compensation: CompensationSettings = field(default_factory=CompensationSettings)
+
+
+def selection_input(ldr: np.ndarray, linear: np.ndarray, size: tuple[int, int], blur: int, gamma: float
+                    ) -> np.ndarray:
+    """The input the pair selection compares with the reference: the frame (H, W, 3), encoded
+    ``ldr`` and its ``linear`` colours, box-blurred by ``blur`` pixels, resized to ``size`` (W, H)
+    and encoded again; pixels with a clipped value within the box are set to 1 (clipped).
+
+    The reference is low-pass: the samples' colours are 3x3 averages and each G-buffer pixel
+    averages the samples splatted into it. Against the sharp input, every textured pair then
+    carries a blur error, and the selection's filters and weights turn those errors into a bias
+    that each frame hands on to the samples it adds. On the simulated office, blurring by 5
+    pixels took the orbit's median error from 1.5 to 0.5 % and its drift from 6.2 to 2.4 %, and
+    the room scan's from 7.0 and 6.6 % to 1.1 and 0.1 %; with the true reference image instead of
+    the splatted one, a sharp input against a 5x5-blurred reference is 0.7 % off, blurring both
+    alike 0.02 %."""
+    if blur <= 1:
+        return linear_to_gamma(cv2.resize(linear, size, interpolation=cv2.INTER_AREA), gamma)
+    blurred = cv2.resize(cv2.blur(linear, (blur, blur)), size, interpolation=cv2.INTER_AREA)
+    clipped = (ldr.max(axis=2) >= 254.5 / 255) | (ldr.min(axis=2) <= 0.5 / 255)
+    near_clipped = cv2.dilate(clipped.astype(np.uint8), np.ones((blur, blur), np.uint8))
+    near_clipped = cv2.resize(near_clipped, size, interpolation=cv2.INTER_NEAREST) > 0
+    encoded = linear_to_gamma(blurred, gamma)
+    encoded[near_clipped] = 1.0  # the selection rejects clipped input
+    return encoded
 
 
 @dataclass
@@ -103,7 +130,7 @@ class AcquisitionPipeline:
             # from frame to frame through the reference), then re-encode for the pair selection
             full = gamma_to_linear(frame.colour_ldr, s.gamma)
             linear = cv2.resize(full, s.gbuffer, interpolation=cv2.INTER_AREA)
-            small = linear_to_gamma(linear, s.gamma)
+            small = selection_input(frame.colour_ldr, full, s.gbuffer, s.reference_blur, s.gamma)
         with t.step("gbuffer_splat"):
             buffer = splat(self.gcamera, frame.world_from_camera, self.grid)
         with t.step("push_pull"):
