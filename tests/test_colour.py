@@ -36,3 +36,12 @@ def test_hsv_agrees_with_colorsys(rng):
 def test_luminance_uses_rec709_weights():
     np.testing.assert_allclose(colour.luminance(np.eye(3)), [0.2126, 0.7152, 0.0722], atol=1e-4)
     np.testing.assert_allclose(colour.luminance(np.ones((2, 2, 3))), np.ones((2, 2)), atol=1e-6)
+
+
+def test_channel_extremes_are_numpys_min_and_max(rng):
+    from arlight.core.colour import channel_extremes
+
+    image = rng.random((7, 9, 3)).astype(np.float32)
+    low, high = channel_extremes(image)
+    np.testing.assert_array_equal(low, image.min(axis=-1))
+    np.testing.assert_array_equal(high, image.max(axis=-1))

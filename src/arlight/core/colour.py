@@ -40,6 +40,14 @@ def linear_to_gamma(values: np.ndarray, gamma: float = 2.2) -> np.ndarray:
     return gamma_to_linear(values, 1.0 / gamma)
 
 
+def channel_extremes(rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Smallest and largest channel of each colour: ``(..., 3)`` -> two ``(...)`` arrays. Taken
+    channel by channel: NumPy's min and max over a last axis of length 3 are about 20 times
+    slower on a frame."""
+    r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+    return np.minimum(np.minimum(r, g), b), np.maximum(np.maximum(r, g), b)
+
+
 def rgb_to_hsv(rgb: np.ndarray) -> np.ndarray:
     """RGB (non-negative; values above 1 allowed) -> HSV with hue and saturation in [0, 1] and
     value = max(R, G, B); ``(..., 3)`` float32. OpenCV's float conversion (hue in degrees) is

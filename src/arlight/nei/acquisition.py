@@ -13,7 +13,7 @@ import numpy as np
 
 from arlight.capture.frame import Frame
 from arlight.core.cameras import PinholeCamera
-from arlight.core.colour import gamma_to_linear, linear_to_gamma
+from arlight.core.colour import channel_extremes, gamma_to_linear, linear_to_gamma
 from arlight.core.pose import transform_directions, transform_points
 from arlight.core.timing import StepTimer
 from arlight.nei.compensation import ColourCompensator, CompensationSettings, FrameCompensation, apply_transform
@@ -63,7 +63,8 @@ def selection_input(ldr: np.ndarray, linear: np.ndarray, size: tuple[int, int], 
     if blur <= 1:
         return linear_to_gamma(cv2.resize(linear, size, interpolation=cv2.INTER_AREA), gamma)
     blurred = cv2.resize(cv2.blur(linear, (blur, blur)), size, interpolation=cv2.INTER_AREA)
-    clipped = (ldr.max(axis=2) >= 254.5 / 255) | (ldr.min(axis=2) <= 0.5 / 255)
+    darkest, brightest = channel_extremes(ldr)
+    clipped = (brightest >= 254.5 / 255) | (darkest <= 0.5 / 255)
     near_clipped = cv2.dilate(clipped.astype(np.uint8), np.ones((blur, blur), np.uint8))
     near_clipped = cv2.resize(near_clipped, size, interpolation=cv2.INTER_NEAREST) > 0
     encoded = linear_to_gamma(blurred, gamma)

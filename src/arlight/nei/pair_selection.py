@@ -28,7 +28,7 @@ from enum import IntEnum
 import cv2
 import numpy as np
 
-from arlight.core.colour import gamma_to_linear, rgb_to_hsv
+from arlight.core.colour import channel_extremes, gamma_to_linear, rgb_to_hsv
 
 
 class Pair(IntEnum):
@@ -125,9 +125,10 @@ def select_pairs(input_ldr: np.ndarray, reference: np.ndarray, has_reference: np
     # the estimate bright, and that bias would compound from frame to frame.
     expected = np.maximum(reference @ np.linalg.inv(np.asarray(previous, np.float32)).T, 0.0)
     expected_encoded = np.where(has_reference[..., None], expected, 0.5) ** (1.0 / settings.gamma)
-    reject((encoded.min(axis=2) <= 0.5 / 255) | (encoded.max(axis=2) >= 254.5 / 255)
-           | (expected_encoded.min(axis=2) <= settings.dark) | (expected_encoded.max(axis=2) >= settings.bright),
-           Pair.SATURATED)
+    input_low, input_high = channel_extremes(encoded)
+    expected_low, expected_high = channel_extremes(expected_encoded)
+    reject((input_low <= 0.5 / 255) | (input_high >= 254.5 / 255) | (expected_low <= settings.dark)
+           | (expected_high >= settings.bright), Pair.SATURATED)
     reject(~has_reference, Pair.NO_REFERENCE)
     weights = np.array([0.2126, 0.7152, 0.0722], np.float32)
     reject((relative_gradient(linear @ weights) > settings.gradient)
