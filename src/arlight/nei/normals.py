@@ -67,9 +67,9 @@ class SampleBins:
 
 
 def _bucket(n: int) -> int:
-    """Lanes for n samples: at least 2048 (Dr.Jit compiles small launches differently), rounded
-    up to a multiple of 256. Kernels do not depend on the lane count otherwise."""
-    return int(np.ceil(max(n, 2048) / 256) * 256)
+    """Lanes for n samples: a multiple of 1024, at least 2048, so that a capture's frames fall
+    into a few sizes, each with its own frozen kernel (:func:`fit_normals`)."""
+    return int(np.ceil(max(n, 2048) / 1024) * 1024)
 
 
 def bin_samples(camera: PinholeCamera, samples: np.ndarray, settings: NormalSettings) -> SampleBins:
@@ -94,9 +94,10 @@ def bin_samples(camera: PinholeCamera, samples: np.ndarray, settings: NormalSett
                       mi.UInt32(starts), order, (width, height), len(samples))
 
 
-def _plane_kernel(xy, points, depth, starts, lane, width: int, height: int, radius: float, gap: float, k: float,
-                  min_condition: float):
-    """The device part of :func:`fit_normals`: (normal, valid, count, refined depth) per lane."""
+def _plane_kernel(xy, points, depth, starts, lane, active, width: int, height: int, radius: float, gap: float,
+                  k: float, min_condition: float):
+    """The device part of :func:`fit_normals`: (normal, valid, count, refined depth) per lane;
+    lanes not ``active`` (padding) skip the neighbour loop."""
     mi = mitsuba()
     import drjit as dr
 
@@ -137,7 +138,7 @@ def _plane_kernel(xy, points, depth, starts, lane, width: int, height: int, radi
         return (c_out, j_out, end_out, *rest_out)
 
     first_begin, first_end = cell_range(mi.UInt32(0))
-    state = dr.while_loop((dr.zeros(mi.UInt32, dr.width(lane)), first_begin, first_end, *moments),
+    state = dr.while_loop((dr.select(active, mi.UInt32(0), mi.UInt32(9)), first_begin, first_end, *moments),
                           lambda c, j, end, *rest: (c < 9) & ((j < end) | (c < 8)), advance)
     moments = list(state[3:])
     count, sx, sy, sz, sxx, sxy, sxz, syy, syz, szz = moments
@@ -165,23 +166,47 @@ def _plane_kernel(xy, points, depth, starts, lane, width: int, height: int, radi
     return normal, valid, count, refined
 
 
+_FROZEN: dict[tuple, object] = {}
+
+
+def _frozen_plane_kernel(key: tuple):
+    """The plane kernel as a frozen Dr.Jit function, recorded once and then replayed without
+    tracing. There is one per lane count, grid and settings, because a frozen function bakes
+    these in and must never see others."""
+    if key not in _FROZEN:
+        import drjit as dr
+
+        mi = mitsuba()
+        _, _, width, height, radius, gap, k, min_condition = key
+
+        def plane(xy, points, depth, starts, count):
+            index = dr.arange(mi.UInt32, dr.width(xy))
+            return _plane_kernel(xy, points, depth, starts, dr.minimum(index, count - 1), index < count, width, height,
+                                 radius, gap, k, min_condition)
+
+        _FROZEN[key] = dr.freeze(plane)
+    return _FROZEN[key]
+
+
 def fit_normals(bins: SampleBins, settings: NormalSettings) -> NormalResult:
     """Fit a plane per sample on the device (see the module docstring); results in input order.
 
-    Most of the time at a few thousand samples is Python tracing the kernel; one loop over all
-    nine cells instead of nine loops took it from 2.6 to 1.9 ms a frame. ``dr.freeze`` would
-    replay it, but it re-records on every frame here (the gathered arrays change size), so it is
-    not used.
+    At a few thousand samples, Python tracing the kernel took most of the time. The samples are
+    now padded to a lane count in steps of 1024, and the kernel is a frozen function for each
+    count, so a frame replays kernels that were already recorded.
     """
     mi = mitsuba()
     import drjit as dr
 
     n = bins.count
     width, height = bins.grid
-    lane = dr.minimum(dr.arange(mi.UInt32, _bucket(n)), dr.opaque(mi.UInt32, n - 1))
-    normal, valid, count, refined = _plane_kernel(
-        bins.xy, bins.points, bins.depth, bins.starts, lane, width, height, float(settings.radius),
-        float(settings.max_depth_gap), float(settings.k), float(settings.min_condition))
+    lanes = _bucket(n)
+    key = (lanes, dr.width(bins.starts), width, height, float(settings.radius), float(settings.max_depth_gap),
+           float(settings.k), float(settings.min_condition))
+    pad = dr.minimum(dr.arange(mi.UInt32, lanes), n - 1)
+    normal, valid, count, refined = _frozen_plane_kernel(key)(
+        dr.gather(mi.Point2f, bins.xy, pad), dr.gather(mi.Point3f, bins.points, pad),
+        dr.gather(mi.Float, bins.depth, pad), bins.starts, dr.opaque(mi.UInt32, n))
     dr.eval(normal, valid, count, refined)
     unsort = np.empty(n, np.int64)
     unsort[bins.order] = np.arange(n)
