@@ -133,7 +133,7 @@ class ShadowMaps:
         self.real_scene, self.virtual_scene = real_scene, virtual_scene
         self.boxes, self.room_corners = np.asarray(boxes), np.asarray(room_corners)
         self.resolution, self.bias, self.start = resolution, bias, start
-        self.frusta: list[LightFrustum] = []
+        self.frusta: list[LightFrustum | None] = []
         self.real = np.zeros((0, resolution, resolution), np.float32)
         self.virtual = np.zeros((0, resolution, resolution), np.float32)
         self.made_at = np.zeros((0, 3))  # VAL positions the maps were made for
@@ -141,9 +141,6 @@ class ShadowMaps:
         self._moved_frame = np.zeros(0, np.int64)  # the update in which each light last moved
         self._frame = 0
         self._device = None  # device copies of the maps, made on demand after each change
-
-    def _fit_all(self, positions: np.ndarray) -> None:
-        self.frusta = [fit_frustum(p, self.boxes, self.room_corners) for p in positions]
 
     def update(self, positions: np.ndarray, slices_per_frame: int | None = 1) -> list[int]:
         """Follow the model's VAL positions ``(M, 3)``: refit the frusta and re-render up to
@@ -162,7 +159,10 @@ class ShadowMaps:
         moving = ~np.all(np.isclose(self._previous, positions, atol=1e-4), axis=1)
         self._moved_frame[moving] = self._frame
         self._previous = positions.copy()
-        self._fit_all(positions)
+        if len(self.frusta) != count:
+            self.frusta = [None] * count
+        for j in np.flatnonzero(moving):  # the others' frusta stand: the objects do not move
+            self.frusta[j] = fit_frustum(positions[j], self.boxes, self.room_corners)
         stale = ~np.all(np.isclose(self.made_at, positions, atol=1e-4), axis=1)
         slices = -(-count // SLICE)
         recency = [self._moved_frame[i * SLICE:(i + 1) * SLICE][stale[i * SLICE:(i + 1) * SLICE]].max(initial=-1)
