@@ -3,7 +3,10 @@ normal, albedo, glossiness) for any arlight camera model (pinhole, fisheye, Scar
 
 Rays come from arlight's own camera models (so projection conventions are exactly those of
 :mod:`arlight.core.cameras`) and go through the Mitsuba integrator directly. Results are
-deterministic by seed and cached on disk by content (:mod:`arlight.world.render_cache`).
+deterministic by seed within a process and cached on disk by content
+(:mod:`arlight.world.render_cache`). Across processes the same seed gives another noise
+realisation: Mitsuba lists a loaded scene's emitters in a different order each time (even
+loading on one thread), so the same random numbers pick other lights.
 """
 
 from __future__ import annotations
