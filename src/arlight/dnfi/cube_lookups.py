@@ -25,11 +25,14 @@ from arlight.dnfi.atlas_builder import AtlasMesh, dilation_weights
 from arlight.dnfi.recording import VirtualObject
 
 
-def _trace_object(obj: VirtualObject, origins: np.ndarray, directions: np.ndarray
-                  ) -> tuple[np.ndarray, np.ndarray]:
-    """Distance (N,) (inf: miss) and the surface normal facing the ray (N, 3) of rays against one object."""
+def _object_scene(obj: VirtualObject):
+    """A Mitsuba scene of one object's mesh."""
+    return mitsuba().load_dict({"type": "scene", "object": obj.mesh.to_mitsuba("object")})
+
+
+def _trace(scene, origins: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distance (N,) (inf: miss) and the surface normal facing the ray (N, 3) of rays against ``scene``."""
     mi = mitsuba()
-    scene = mi.load_dict({"type": "scene", "object": obj.mesh.to_mitsuba("object")})
     o, d = origins.astype(np.float32), directions.astype(np.float32)
     si = scene.ray_intersect(mi.Ray3f(mi.Point3f(*o.T), mi.Vector3f(*d.T)))
     hit = np.asarray(si.is_valid())
@@ -58,13 +61,14 @@ class CubeMapLookups:
         n = len(centres)
         self.albedo = np.array([o.albedo for o in objects], np.float64).reshape(-1, 3) if objects else np.zeros((n, 3))
         self.bounce = np.zeros((n, n, 9, 9))
+        scenes = [_object_scene(obj) for obj in objects]
         supports, weights = [], []
         for i, centre in enumerate(centres):
             origins = np.broadcast_to(centre, directions.shape)
             distance, uv, hit = mesh.trace(origins, directions)
             distance = np.where(hit, distance, np.inf)
             others = [j for j in range(len(objects)) if j != i]  # the maps of object i hold the n - 1 others
-            traced = [_trace_object(objects[j], origins, directions) for j in others]
+            traced = [_trace(scenes[j], origins, directions) for j in others]
             if others:
                 t = np.stack([d for d, _ in traced])  # (n - 1, texels)
                 nearest, nearest_distance = np.argmin(t, axis=0), np.min(t, axis=0)
