@@ -63,6 +63,20 @@ def host(value, dtype=np.float64) -> np.ndarray:
     return np.stack([np.asarray(component, dtype) for component in value], axis=1)
 
 
+def block_means(value, block: int) -> np.ndarray:
+    """Means over consecutive runs of ``block`` lanes of a device Float or 3-vector, on the host:
+    (N / block,) or (N / block, 3) float64. Summed on the device, so 1 / block of the data comes
+    back; NumPy's mean over the middle axis of an (N, block, 3) array was the slowest step of the
+    NEI material estimation. All components are evaluated together first (read one by one, a ray
+    query behind them would run once per component)."""
+    import drjit as dr
+
+    dr.eval(value)
+    if dr.depth_v(value) == 1:
+        return np.asarray(dr.block_sum(value, block), np.float64) / block
+    return np.stack([np.asarray(dr.block_sum(component, block), np.float64) for component in value], axis=1) / block
+
+
 def take(value, index):
     """Lanes ``index`` (mi.UInt32) of a device array: Float, or a 3-vector type gathered per component."""
     import drjit as dr

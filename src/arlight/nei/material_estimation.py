@@ -23,5 +23,5 @@ def estimate_reflectance(positions: np.ndarray, normals: np.ndarray, observed: n
     if count == 0:
         return np.zeros((0, 3))
     incoming = environment.query(*surface_cones(positions, normals, samples, seed, offset)).radiance
-    mean = device_arrays.host(incoming).reshape(count, samples, 3).mean(axis=1)
+    mean = device_arrays.block_means(incoming, samples)
     return np.clip(np.asarray(observed, np.float64) / np.maximum(mean, 1e-6), 0.0, 1.0)

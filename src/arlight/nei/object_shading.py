@@ -46,5 +46,4 @@ def shade_object(obj: VirtualObject, hits: PrimaryHits, environment: Environment
         incoming = incoming * blocked.transmittance
         if self_shadow == "bounce":
             incoming = incoming + (1.0 - blocked.transmittance) * blocked.bounce(environment, voxel, seed + 1)
-    radiance = weight * device_arrays.host(incoming)
-    return radiance.reshape(count, samples, 3).mean(axis=1)
+    return device_arrays.block_means(incoming * device_arrays.vectors(weight), samples)
