@@ -93,3 +93,21 @@ def test_renders_are_deterministic_by_seed_and_cached(tmp_path, monkeypatch):
     renderer.render(camera, pose, RenderSettings(spp=8, seed=4))
     assert len(list(tmp_path.glob("*.npz"))) == 2
     assert render_cache.cache_dir() == tmp_path
+
+
+def test_an_object_that_changes_nothing_gives_a_zero_difference(monkeypatch):
+    """L_r and L_{r+v} see the same rays and seeds; an object outside the closed room changes no
+    path, so with several lights (whose order decides which one a random number picks) every
+    sample, and so the difference, must be equal."""
+    monkeypatch.setenv("ARLIGHT_CACHE", "off")
+    lights = [{"name": f"light{k}", "kind": "area", "center": (0.8 + 0.7 * k, 2.49, 1.5), "size": (0.3, 0.3),
+               "normal": (0, -1, 0), "radiance": 5.0 + k} for k in range(3)]
+    scene = box_room(emitters=lights, virtual=[{"name": "outside", "mesh": "builtin:object", "material": "white",
+                                                 "position": (9.0, 0.0, 1.5), "scale": 0.3}])
+    renderer = RealityRenderer(scene, BASE, use_cache=False)
+    camera = PinholeCamera(48, 32, 40.0, 40.0, 23.5, 15.5)
+    without, with_object, delta, noise = renderer.render_difference(
+        camera, look_at(np.array([1.5, 1.2, 2.8]), np.array([1.5, 0.8, 0.0])), RenderSettings(spp=4, seed=3))
+    assert without.radiance.mean() > 0.01
+    np.testing.assert_array_equal(delta, 0.0)
+    np.testing.assert_array_equal(with_object.radiance, without.radiance)

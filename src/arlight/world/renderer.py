@@ -25,7 +25,7 @@ from arlight.world import render_cache
 from arlight.world.mitsuba_scene import Content, LightOverride, MitsubaSceneBuilder, resolve_path
 from arlight.world.scene import Scene
 
-RENDERER_VERSION = 1
+RENDERER_VERSION = 2  # 2: L_r and L_{r+v} from one scene (the same emitter order)
 MAX_RAYS_PER_LAUNCH = 1 << 22
 
 
@@ -74,6 +74,29 @@ def _to_numpy(vector) -> np.ndarray:
     return np.asarray(vector).T.astype(np.float32)
 
 
+class VirtualSwitch:
+    """Hides and shows the virtual objects of one loaded scene: their vertices collapse to a
+    point (no area, never hit) or come back. ``names``: the virtual shapes' ids."""
+
+    def __init__(self, scene, names: list[str]) -> None:
+        mi = mitsuba()
+        self.params = mi.traverse(scene)
+        self.keys = [f"{name}.vertex_positions" for name in names]
+        self.positions = {key: type(self.params[key])(self.params[key]) for key in self.keys}  # copies
+        self.visible = True
+
+    def show(self, visible: bool) -> None:
+        import drjit as dr
+
+        if visible == self.visible or not self.keys:
+            return
+        for key in self.keys:
+            shown = self.positions[key]
+            self.params[key] = shown if visible else dr.zeros(type(shown), dr.width(shown))
+        self.params.update()
+        self.visible = visible
+
+
 class RealityRenderer:
     """Renders one scene from any camera; caches Mitsuba scenes in memory and results on disk."""
 
@@ -115,8 +138,8 @@ class RealityRenderer:
         if cached is not None:
             return Render(cached["radiance"], cached["noise"],
                           GBuffer(**{f.name: cached[f.name] for f in dataclasses.fields(GBuffer)}))
-        [(radiance, noise)] = self._radiance([self.mitsuba_scene(content, overrides)], camera, world_from_camera,
-                                             settings)
+        [(radiance, noise)] = self._radiance(self.mitsuba_scene(content, overrides), [lambda: None], camera,
+                                             world_from_camera, settings)
         gbuffer = self.gbuffer(camera, world_from_camera, content, overrides)
         if self.use_cache:
             render_cache.store(key, {"radiance": radiance, "noise": noise, **dataclasses.asdict(gbuffer)})
@@ -127,13 +150,14 @@ class RealityRenderer:
             self._integrators[max_depth] = mitsuba().load_dict({"type": "path", "max_depth": max_depth})
         return self._integrators[max_depth]
 
-    def _radiance(self, scenes: list, camera: Camera, pose: np.ndarray, settings: RenderSettings) -> list[
+    def _radiance(self, scene, states: list, camera: Camera, pose: np.ndarray, settings: RenderSettings) -> list[
             tuple[np.ndarray, np.ndarray]]:
-        """Mean radiance and its standard error, (H, W, 3) each, for every scene in ``scenes``.
+        """Mean radiance and its standard error, (H, W, 3) each, of ``scene`` in each of its
+        ``states`` (callables that set it up, for example hiding the virtual objects).
 
-        All scenes see the same camera rays and the same sampler seeds (correlated sampling).
-        Entry ``len(scenes)`` onwards hold, for each later scene k, the mean and standard error
-        of the per-sample difference scene k - scene 0.
+        All states see the same camera rays and the same sampler seeds (correlated sampling).
+        Entry ``len(states)`` onwards hold, for each later state k, the mean and standard error
+        of the per-sample difference state k - state 0.
         """
         mi = mitsuba()
         import drjit as dr
@@ -142,7 +166,7 @@ class RealityRenderer:
         pixels = pixel_grid(camera.width, camera.height)
         count = len(pixels)
         per_launch = max(1, min(settings.spp, MAX_RAYS_PER_LAUNCH // count))
-        series = len(scenes) + len(scenes) - 1
+        series = len(states) + len(states) - 1
         total = np.zeros((series, count, 3))
         squares = np.zeros((series, count, 3))
         rng = np.random.default_rng(settings.seed)
@@ -154,7 +178,8 @@ class RealityRenderer:
             origins, directions, valid = camera_rays(camera, pose, np.tile(pixels, (batch, 1)) + jitter)
             rays = _mi_rays(mi, origins, directions)
             values = []
-            for scene in scenes:
+            for state in states:
+                state()
                 # an opaque seed: a literal one is compiled into the path tracer's kernel, which
                 # was then compiled again for every seed (about a second a render on 2 cores)
                 sampler.seed(dr.opaque(mi.UInt32, (settings.seed * 1_000_003 + launch) % (1 << 32)), batch * count)
@@ -180,9 +205,15 @@ class RealityRenderer:
         key = self._key("difference", camera, world_from_camera, "real+virtual", overrides, settings)
         cached = render_cache.load(key) if self.use_cache else None
         if cached is None:
-            scenes = [self.mitsuba_scene("real", overrides), self.mitsuba_scene("real+virtual", overrides)]
-            (r, r_noise), (rv, rv_noise), (delta, delta_noise) = self._radiance(scenes, camera, world_from_camera,
-                                                                                settings)
+            # one scene with the virtual objects hidden, then shown: two loaded scenes list their
+            # emitters in different orders, and the same random numbers then pick other lights
+            scene = self.mitsuba_scene("real+virtual", overrides)
+            switch = VirtualSwitch(scene, [o.name for o in self.scene.virtual_objects])
+            try:
+                (r, r_noise), (rv, rv_noise), (delta, delta_noise) = self._radiance(
+                    scene, [lambda: switch.show(False), lambda: switch.show(True)], camera, world_from_camera, settings)
+            finally:
+                switch.show(True)
             cached = {"r": r, "r_noise": r_noise, "rv": rv, "rv_noise": rv_noise, "delta": delta,
                       "delta_noise": delta_noise}
             if self.use_cache:
