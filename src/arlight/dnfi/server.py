@@ -166,9 +166,8 @@ class LightServer:
             dr.sync_thread()
         model, self._centres = self._vals.extract(direct_intensity, self._centres, t)
         with t.step("dilation"):  # the dilated atlas, where the cube maps read it
-            total = device_arrays.host(mi.Color3f(*[dr.gather(mi.Float, radiance[c], self._support) for c in range(3)]))
-            indirect = total - device_arrays.host(mi.Color3f(*[dr.gather(mi.Float, direct[c], self._support)
-                                                              for c in range(3)]))
+            total = device_arrays.host(device_arrays.take(radiance, self._support))
+            indirect = total - device_arrays.host(device_arrays.take(direct, self._support))
         with t.step("sh_projection"):
             model.sh = self.lookups.update(indirect, total)
         model.sequence, model.timestamp = self.sequence, timestamp

@@ -107,7 +107,7 @@ class ValExtractor:
         self.features = clustering_features(atlas.position.astype(np.float64), atlas.normal.astype(np.float64),
                                             settings.normal_weight)
         self._columns = [device_arrays.floats(self.features[:, d]) for d in range(self.features.shape[1])]
-        self._position = [device_arrays.floats(atlas.position[:, d]) for d in range(3)]
+        self._position = self._columns[:3]  # the features begin with the positions
         self._normal = [device_arrays.floats(atlas.normal[:, d]) for d in range(3)]
         self._area = device_arrays.floats(atlas.area)
         self._dither = device_arrays.floats(np.random.default_rng(seed).random(atlas.count))
