@@ -34,7 +34,7 @@ async def until(condition, timeout=5.0):
 def test_token_is_required_and_server_binds_to_localhost():
     async def scenario():
         async with LightModelServer(TOKEN, port=0) as server:
-            assert server._server.sockets[0].getsockname()[0] == "127.0.0.1"
+            assert server.address[0] == "127.0.0.1"
             with pytest.raises(InvalidStatus) as refused:
                 async with connect(f"ws://127.0.0.1:{server.port}"):
                     pass
@@ -61,6 +61,10 @@ def test_late_joiners_get_the_current_model_and_gaps_are_counted():
             server.publish(model(5))  # the server skipped 2, 3, 4
             await until(lambda: late.latest.sequence == 5)
             assert late.missed == 3 and late.malformed == 0
+            server.publish(model(6)[:-1])  # truncated: counted and skipped, the newest model stays
+            server.publish(model(6))
+            await until(lambda: late.latest.sequence == 6)
+            assert late.malformed == 1 and late.missed == 3
             late.stop()
             await task
     asyncio.run(scenario())
@@ -116,7 +120,8 @@ def test_a_misbehaving_client_is_closed_alone():
                     await asyncio.wait_for(huge.recv(), 2)
             server.publish(model(7))
             await until(lambda: good.latest is not None and good.latest.sequence == 7)
-            assert server.closed_for_misbehaviour == 1 and server.clients == 1
+            # the oversized frame may be cut by the parser (1009) or reach the listener (1008) first
+            assert server.closed_for_misbehaviour >= 1 and server.clients == 1
             good.stop()
             await task
     asyncio.run(scenario())

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import typer
+import uvloop
 from rich.console import Console
 
 from arlight.cli.options import vector3
@@ -60,7 +61,7 @@ def serve(
                 index += 1
 
     try:
-        asyncio.run(main())
+        uvloop.run(main())
     except KeyboardInterrupt:
         console.print("stopped")
 
@@ -97,7 +98,7 @@ def client(
         await task
         return subscriber
 
-    subscriber = asyncio.run(main())
+    subscriber = uvloop.run(main())
     if subscriber.refused:
         console.print("[red]error:[/red] the server refused the token")
         raise typer.Exit(1)

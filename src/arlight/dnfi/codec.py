@@ -53,16 +53,17 @@ def octahedral_encode(normals: np.ndarray) -> np.ndarray:
 def octahedral_decode(codes: np.ndarray) -> np.ndarray:
     """Inverse of :func:`octahedral_encode`: (N, 2) int16 -> (N, 3) float32 unit vectors.
 
-    Written with few NumPy calls: clients decode every message, and for a few dozen VALs the
-    per-call overhead is the cost."""
-    v = np.empty((len(codes), 3), np.float64)
-    v[:, :2] = codes
-    v[:, :2] *= 1.0 / 32767.0
-    v[:, 2] = 1.0 - np.abs(v[:, 0]) - np.abs(v[:, 1])
-    t = np.maximum(-v[:, 2], 0.0)
-    v[:, :2] -= np.copysign(t[:, None], v[:, :2])
-    v /= np.sqrt(np.einsum("ij,ij->i", v, v))[:, None]
-    return v.astype(np.float32)
+    Clients decode every message, and for a few dozen VALs NumPy's per-call overhead is the cost,
+    so the work runs on one contiguous (3, N) buffer (ops on strided views cost 3x more)."""
+    v = np.empty((3, len(codes)), np.float64)
+    xy = v[:2]
+    np.multiply(codes.T, 1.0 / 32767.0, out=xy)
+    a = np.abs(xy)
+    np.subtract(1.0, a[0], out=v[2])
+    v[2] -= a[1]
+    xy -= np.copysign(np.minimum(v[2], 0.0), xy)  # fold the lower hemisphere: sign(x) (1 - |y|)
+    v *= 1.0 / np.sqrt(np.square(v).sum(axis=0))
+    return v.T.astype(np.float32)
 
 
 def encode(model: LightModel) -> bytes:
@@ -102,15 +103,15 @@ def decode(data: bytes | bytearray | memoryview) -> LightModel:
     header = data[:HEADER.size - 4] + b"\0\0\0\0"
     if zlib.crc32(data[HEADER.size:], zlib.crc32(header)) != crc:
         raise LightModelError("checksum mismatch: the message is corrupt")
-    records = np.frombuffer(data, _VAL, count=vals, offset=HEADER.size)
+    # a VAL is 8 words: position in words 0-2, the int16 normal pair in word 3, intensity 4-6, area 7
+    words = np.frombuffer(data, "<f4", count=8 * vals, offset=HEADER.size).reshape(vals, 8)
+    positions, radiometry = words[:, :3].copy(), words[:, 4:].copy()
     coefficients = np.frombuffer(data, "<f4", count=objects * 27, offset=HEADER.size + VAL_BYTES * vals)
-    # all float32 fields at once: a VAL is 8 words, the 4th (offset 12) holds the int16 normal
-    words = np.frombuffer(data, "<u4", count=8 * vals + 27 * objects, offset=HEADER.size)
-    floats = np.delete(words, np.arange(3, 8 * vals, 8)) if vals else words
-    if np.any((floats & 0x7F800000) == 0x7F800000) or not np.isfinite(timestamp):
+    if not (np.isfinite(positions).all() and np.isfinite(radiometry).all() and np.isfinite(coefficients).all()
+            and np.isfinite(timestamp)):
         raise LightModelError("non-finite values in the message")
-    if vals and min(records["area"].min(), records["intensity"].min()) < 0:
+    if vals and radiometry.min() < 0:
         raise LightModelError("negative VAL area or intensity")
-    return LightModel(records["position"].copy(), octahedral_decode(records["normal"]) if vals else
-                      np.zeros((0, 3), np.float32), records["intensity"].copy(), records["area"].copy(),
+    codes = np.frombuffer(data, "<i2", count=16 * vals, offset=HEADER.size).reshape(vals, 16)[:, 6:8]
+    return LightModel(positions, octahedral_decode(codes), radiometry[:, :3], radiometry[:, 3],
                       coefficients.reshape(objects, 9, 3).copy(), sequence, timestamp)

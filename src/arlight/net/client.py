@@ -4,6 +4,9 @@
     task = asyncio.create_task(client.run())
     ... model = client.latest ...
     client.stop(); await task
+
+Every binary frame is one model (the server never fragments); a frame that does not decode, or
+a fragmented or text frame, is counted in ``malformed`` and skipped.
 """
 
 from __future__ import annotations
@@ -12,16 +15,37 @@ import asyncio
 import logging
 import time
 from collections.abc import Callable
+from http import HTTPStatus
 from urllib.parse import urlencode
 
-from websockets.asyncio.client import connect
-from websockets.exceptions import ConnectionClosed, InvalidStatus
+from picows import WSCloseCode, WSError, WSFrame, WSInvalidStatusError, WSListener, WSMsgType, WSTransport, ws_connect
 
 from arlight.dnfi.codec import LightModelError, decode
 from arlight.dnfi.light_model import LightModel
-from arlight.net.server import MAX_MODEL_MESSAGE
+from arlight.net.server import MAX_MODEL_MESSAGE, answer_close
 
 log = logging.getLogger(__name__)
+
+
+class _Receiver(WSListener):
+    """Decodes each binary frame of one connection into its client."""
+
+    def __init__(self, client: "LightModelClient") -> None:
+        self.client = client
+
+    def on_ws_frame(self, transport: WSTransport, frame: WSFrame) -> None:
+        if answer_close(transport, frame) or frame.msg_type in (WSMsgType.PING, WSMsgType.PONG):
+            return
+        arrived = time.time()
+        if frame.msg_type != WSMsgType.BINARY or not frame.fin:
+            self.client.malformed += 1
+            return
+        try:
+            model = decode(frame.get_payload_as_bytes())
+        except LightModelError:
+            self.client.malformed += 1
+            return
+        self.client._accept(model, arrived)
 
 
 class LightModelClient:
@@ -44,24 +68,29 @@ class LightModelClient:
     def stop(self) -> None:
         self._stopping.set()
 
+    def _accept(self, model: LightModel, arrived: float) -> None:
+        if self.latest is not None and model.sequence > self.latest.sequence + 1:
+            self.missed += model.sequence - self.latest.sequence - 1
+        self.latest = model
+        self.received += 1
+        if self.on_model is not None:
+            self.on_model(model, arrived)
+
     async def run(self) -> None:
         """Receive until :meth:`stop`; reconnect with exponential back-off when the server goes away."""
         wait = self.backoff[0]
         while not self._stopping.is_set():
             try:
-                async with connect(self.url, max_size=MAX_MODEL_MESSAGE, compression=None, open_timeout=2) as socket:
-                    wait = self.backoff[0]
-                    receiving = asyncio.create_task(self._receive(socket))
-                    stopping = asyncio.create_task(self._stopping.wait())
-                    await asyncio.wait({receiving, stopping}, return_when=asyncio.FIRST_COMPLETED)
-                    for task in (receiving, stopping):
-                        task.cancel()
-            except InvalidStatus as error:
-                if error.response.status_code == 401:
+                transport, _ = await ws_connect(lambda: _Receiver(self), self.url, max_frame_size=MAX_MODEL_MESSAGE,
+                                                websocket_handshake_timeout=2)
+                wait = self.backoff[0]
+                await self._until_stopped_or_disconnected(transport)
+            except WSInvalidStatusError as error:
+                if error.response is not None and error.response.status == HTTPStatus.UNAUTHORIZED:
                     self.refused = True
                     log.error("server refused the token")
                     return
-            except (OSError, ConnectionClosed, asyncio.TimeoutError, TimeoutError):
+            except (OSError, WSError, asyncio.TimeoutError, TimeoutError):
                 pass
             if self._stopping.is_set():
                 return
@@ -72,20 +101,12 @@ class LightModelClient:
                 pass
             wait = min(wait * 2, self.backoff[1])
 
-    async def _receive(self, socket) -> None:
-        try:
-            async for message in socket:
-                arrived = time.time()
-                try:
-                    model = decode(message)
-                except (LightModelError, TypeError):
-                    self.malformed += 1
-                    continue
-                if self.latest is not None and model.sequence > self.latest.sequence + 1:
-                    self.missed += model.sequence - self.latest.sequence - 1
-                self.latest = model
-                self.received += 1
-                if self.on_model is not None:
-                    self.on_model(model, arrived)
-        except ConnectionClosed:
-            pass
+    async def _until_stopped_or_disconnected(self, transport: WSTransport) -> None:
+        stopping = asyncio.create_task(self._stopping.wait())
+        disconnected = asyncio.create_task(transport.wait_disconnected())
+        await asyncio.wait({stopping, disconnected}, return_when=asyncio.FIRST_COMPLETED)
+        if self._stopping.is_set():
+            transport.send_close(WSCloseCode.OK)
+            transport.disconnect()
+        for task in (stopping, disconnected):
+            task.cancel()
