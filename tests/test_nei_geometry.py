@@ -67,6 +67,25 @@ def test_planar_samples_give_exact_normals(rng):
     assert np.percentile(angle_deg(result.normals[result.valid], normal[None]), 99) < 0.05
 
 
+def test_distorted_camera_normals_and_undistorted_disks(rng):
+    camera = PinholeCamera(160, 120, 130.0, 130.0, 79.5, 59.5, (-0.28, 0.09, 0.0012, -0.0008, -0.012))
+    normal = np.array([0.2, -0.5, -0.84])
+    normal /= np.linalg.norm(normal)
+    xy = rng.uniform([0, 0], [159, 119], (2000, 2))
+    rays = camera.unproject(xy)
+    rays /= rays[:, 2:3]
+    depth = np.dot([0.0, 0.0, 2.5], normal) / (rays @ normal)
+    samples = np.column_stack([xy, depth]).astype(np.float32)
+    settings = NormalSettings(radius=8, k=1000)
+    result = estimate_normals(camera, samples, settings)
+    assert result.valid.mean() > 0.95
+    assert np.percentile(angle_deg(result.normals[result.valid], normal[None]), 99) < 0.05
+    undistorted = rays[:, :2] * [camera.fx, camera.fy] + [camera.cx, camera.cy]  # the pinhole image
+    for i in range(0, 2000, 97):
+        near = (np.linalg.norm(undistorted - undistorted[i], axis=1) <= 8) & (np.abs(depth - depth[i]) <= 0.1)
+        assert abs(int(result.neighbours[i]) - int(near.sum())) <= 1  # float32 ties at the rim
+
+
 def test_isolated_samples_get_no_normal():
     samples = np.array([[10, 10, 2.0], [60, 60, 2.0], [61, 60, 2.0], [150, 110, 2.0]], np.float32)
     result = estimate_normals(CAMERA, samples, NormalSettings(radius=5))

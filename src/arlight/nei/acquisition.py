@@ -21,7 +21,7 @@ from arlight.nei.hash_grid import HashGrid
 from arlight.nei.normals import NormalSettings, bin_samples, fit_normals
 from arlight.nei.splatting import SplatBuffer, splat
 
-SPARSE_NORMALS = NormalSettings(radius=10.0, k=64)
+SPARSE_NORMALS = NormalSettings(radius=12.0, k=64)  # 2.3 degrees on the simulated office, 10 gave 2.9
 DENSE_NORMALS = NormalSettings(radius=4.5, k=64)
 
 

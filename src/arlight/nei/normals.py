@@ -10,9 +10,10 @@ the sample's pixel meets the plane at the refined depth. Dense depth is the spec
 sample per pixel.
 
 The thesis rasterises the disks into per-pixel lists on the GPU. Here the samples are binned on
-the host into a grid of cells one radius wide (:func:`bin_samples`, the "nearest neighbours"
-step), and one Dr.Jit kernel (:func:`fit_normals`) visits each sample's 3x3 cells, accumulates
-the moments of the samples within the radius and solves for the plane.
+the host into a grid of cells a third of a radius wide (:func:`bin_samples`, the "nearest
+neighbours" step), and one Dr.Jit kernel (:func:`fit_normals`) walks the seven rows of cells a
+sample's disk can touch, each cut to the disk's chord, accumulates the moments of the samples
+within the radius and solves for the plane. Disks are measured in the undistorted image.
 """
 
 from __future__ import annotations
@@ -29,11 +30,11 @@ from arlight.core.cameras import PinholeCamera
 @dataclass(frozen=True)
 class NormalSettings:
     """radius: disk radius in pixels (device specific: sparse Tango-like depth at 320x240 wants
-    about 10, dense depth sampled every 2nd pixel about 4.5); k: the most samples a neighbourhood
+    about 12, dense depth sampled every 2nd pixel about 4.5); k: the most samples a neighbourhood
     takes (in the order of the cells visited); max_depth_gap: metres; min_condition: the smallest
     accepted determinant relative to the square of the neighbourhood's spread."""
 
-    radius: float = 10.0
+    radius: float = 12.0
     k: int = 64
     max_depth_gap: float = 0.1
     min_condition: float = 1e-3
@@ -51,19 +52,25 @@ class NormalResult:
     valid: np.ndarray
 
 
+CELLS_PER_RADIUS = 3  # cells a third of a radius wide: 7 rows, each trimmed to the disk's chord
+
+
 @dataclass
 class SampleBins:
-    """Samples sorted by grid cell, as device arrays: image positions, camera-space points and
-    depths; ``starts`` (cells + 1) the first sorted index of each cell; ``order`` (N,) the sorted
-    position of each input sample; grid size in cells."""
+    """Samples sorted by grid cell (row-major, ``radius / CELLS_PER_RADIUS`` pixels wide): their
+    camera-space points as a device array padded to ``lanes`` (z is the depth; a sample's pixel
+    is the pinhole projection of its point, see :func:`bin_samples`); ``starts`` (cells + 1) the
+    first sorted index of each cell; ``order`` (lanes,) device UInt32, the input index of each
+    sorted sample (padding lanes map to themselves); grid size in cells; the pinhole intrinsics
+    (fx, fy, cx, cy)."""
 
-    xy: object
     points: object
-    depth: object
     starts: object
-    order: np.ndarray
+    order: object
     grid: tuple[int, int]
     count: int
+    lanes: int
+    intrinsics: tuple[float, float, float, float]
 
 
 def _bucket(n: int) -> int:
@@ -73,75 +80,94 @@ def _bucket(n: int) -> int:
 
 
 def bin_samples(camera: PinholeCamera, samples: np.ndarray, settings: NormalSettings) -> SampleBins:
-    """Back-project samples (N, 3) rows (x pixel, y pixel, depth metres) and sort them into cells."""
+    """Back-project samples (N, 3) rows (x pixel, y pixel, depth metres) and sort them into cells.
+
+    Disks are measured in the undistorted image: a sample's pixel is the pinhole projection
+    (fx X / Z + cx, fy Y / Z + cy) of its point, which for an undistorted camera is its own pixel.
+    The kernel recomputes it from the point, so it gathers 3 floats per neighbour instead of 5."""
     mi = mitsuba()
-    samples = np.asarray(samples, np.float32)
-    xy, depth = samples[:, :2], samples[:, 2]
+    # NumPy on the (N, 3) rows' strided columns costs several times more than on contiguous ones
+    x, y, depth = np.ascontiguousarray(np.asarray(samples, np.float32).T)
+    n, lanes = len(depth), _bucket(len(depth))
+    points = np.zeros((3, lanes), np.float32)  # padding lanes are never read as neighbours
     if camera.is_distorted:
-        rays = camera.unproject(xy.astype(np.float64))
-        points = (rays / rays[:, 2:3] * depth[:, None]).astype(np.float32)
+        rays = camera.unproject(np.stack([x, y], axis=1).astype(np.float64))
+        points[:, :n] = (rays / rays[:, 2:3] * depth[:, None]).T
+        x = (camera.fx * points[0, :n] / depth + camera.cx).astype(np.float32)
+        y = (camera.fy * points[1, :n] / depth + camera.cy).astype(np.float32)
     else:  # the pinhole's own inverse, without normalising rays only to divide by z again
-        points = np.stack([(xy[:, 0] - camera.cx) / camera.fx * depth, (xy[:, 1] - camera.cy) / camera.fy * depth,
-                           depth], axis=1).astype(np.float32)
-    width = int(np.ceil(camera.width / settings.radius)) + 1
-    height = int(np.ceil(camera.height / settings.radius)) + 1
-    cell = (np.clip((xy[:, 1] / settings.radius).astype(np.int64), 0, height - 1) * width
-            + np.clip((xy[:, 0] / settings.radius).astype(np.int64), 0, width - 1))
+        points[0, :n] = (x - camera.cx) * (depth / camera.fx)
+        points[1, :n] = (y - camera.cy) * (depth / camera.fy)
+        points[2, :n] = depth
+    size = settings.radius / CELLS_PER_RADIUS
+    width, height = int(np.ceil(camera.width / size)) + 1, int(np.ceil(camera.height / size)) + 1
+    inverse = np.float32(1.0 / size)
+    cell = (np.clip(y * inverse, 0, height - 1).astype(np.int32) * width  # floor, as clipped to >= 0
+            + np.clip(x * inverse, 0, width - 1).astype(np.int32))
     # a stable sort of 16-bit keys is NumPy's radix sort, several times faster than on int64
     order = np.argsort(cell.astype(np.uint16) if width * height <= 1 << 16 else cell, kind="stable")
-    starts = np.searchsorted(cell[order], np.arange(width * height + 1)).astype(np.uint32)
-    return SampleBins(mi.Point2f(*xy[order].T), mi.Point3f(*points[order].T), mi.Float(depth[order]),
-                      mi.UInt32(starts), order, (width, height), len(samples))
+    starts = np.zeros(width * height + 1, np.uint32)
+    np.cumsum(np.bincount(cell, minlength=width * height), out=starts[1:])
+    points[:, :n] = np.take(points[:, :n], order, axis=1)
+    padded_order = np.arange(lanes, dtype=np.uint32)
+    padded_order[:n] = order
+    return SampleBins(mi.Point3f(*points), mi.UInt32(starts), mi.UInt32(padded_order), (width, height), n, lanes,
+                      (float(camera.fx), float(camera.fy), float(camera.cx), float(camera.cy)))
 
 
-def _plane_kernel(xy, points, depth, starts, lane, active, width: int, height: int, radius: float, gap: float,
-                  k: float, min_condition: float):
-    """The device part of :func:`fit_normals`: (normal, valid, count, refined depth) per lane;
-    lanes not ``active`` (padding) skip the neighbour loop."""
+def _plane_kernel(points, starts, lane, active, width: int, height: int, radius: float, gap: float,
+                  k: float, min_condition: float, intrinsics: tuple[float, float, float, float]):
+    """The device part of :func:`fit_normals`: (normal or NaN, count, refined depth) per lane;
+    lanes not ``active`` (padding) skip the neighbour loop.
+
+    The cells a disk can touch form 2 CELLS_PER_RADIUS + 1 rows, each trimmed to the disk's chord,
+    and a row's cells are contiguous in the sorted samples, so each row is one index range; one
+    loop walks the rows' ranges end to end (no per-cell bookkeeping in the loop)."""
     mi = mitsuba()
     import drjit as dr
 
-    own_xy = dr.gather(mi.Point2f, xy, lane)
+    fx, fy, cx, cy = intrinsics
+
+    def pixel(p):
+        inverse_z = dr.rcp(p.z)
+        return mi.Point2f(dr.fma(fx * p.x, inverse_z, cx), dr.fma(fy * p.y, inverse_z, cy))
+
     own = dr.gather(mi.Point3f, points, lane)
-    own_depth = dr.gather(mi.Float, depth, lane)
-    cell_x = mi.Int32(dr.clip(dr.floor(own_xy.x / radius), 0, width - 1))
-    cell_y = mi.Int32(dr.clip(dr.floor(own_xy.y / radius), 0, height - 1))
+    own_xy = pixel(own)
+    size = radius / CELLS_PER_RADIUS
+    cell_y = mi.Int32(dr.clip(dr.floor(own_xy.y / size), 0, height - 1))
+    begins, ends = [], []  # walk steps i in [ends[r - 1], ends[r]) are the samples begins[r] + i of row r
+    total = mi.UInt32(0)
+    for dy in sorted(range(-CELLS_PER_RADIUS, CELLS_PER_RADIUS + 1), key=abs):  # centre rows first
+        row = cell_y + dy
+        # the disk's chord over this row of cells: half width at the row's nearest y
+        gap_y = dr.maximum(dr.maximum(mi.Float(row) * size - own_xy.y, own_xy.y - mi.Float(row + 1) * size), 0.0)
+        half = dr.safe_sqrt(radius * radius - gap_y * gap_y)
+        first = mi.Int32(dr.clip(dr.floor((own_xy.x - half) / size), 0, width - 1))
+        last = mi.Int32(dr.clip(dr.floor((own_xy.x + half) / size), 0, width - 1))
+        inside = active & (row >= 0) & (row < height) & (gap_y <= radius)
+        base = mi.UInt32(dr.select(inside, row * width, 0))
+        begin = dr.gather(mi.UInt32, starts, base + mi.UInt32(first), inside)
+        length = dr.select(inside, dr.gather(mi.UInt32, starts, base + mi.UInt32(last) + 1, inside) - begin, 0)
+        begins.append(begin - total)  # sample index = begins[r] + i for i in row r's part of the walk
+        total = total + length
+        ends.append(total)
     moments = [dr.zeros(mi.Float, dr.width(lane)) for _ in range(10)]  # count, sum d, sum d d^T; d = q - own
 
-    def body(j, end, count, x, y, z, xx, xy_, xz, yy, yz, zz):
-        near = (dr.squared_norm(dr.gather(mi.Point2f, xy, j) - own_xy) <= radius * radius) & \
-            (dr.abs(dr.gather(mi.Float, depth, j) - own_depth) <= gap) & (count < k)
+    def body(i, count, x, y, z, xx, xy_, xz, yy, yz, zz):
+        j = begins[0] + i
+        for r in range(1, len(begins)):
+            j = dr.select(i >= ends[r - 1], begins[r] + i, j)
+        q = dr.gather(mi.Point3f, points, j)
+        near = (dr.squared_norm(pixel(q) - own_xy) <= radius * radius) & (dr.abs(q.z - own.z) <= gap)
         w = dr.select(near, 1.0, 0.0)
-        d = dr.gather(mi.Point3f, points, j) - own
-        return (j + 1, end, count + w, x + w * d.x, y + w * d.y, z + w * d.z, xx + w * d.x * d.x,
+        d = q - own
+        return (i + 1, count + w, x + w * d.x, y + w * d.y, z + w * d.z, xx + w * d.x * d.x,
                 xy_ + w * d.x * d.y, xz + w * d.x * d.z, yy + w * d.y * d.y, yz + w * d.y * d.z, zz + w * d.z * d.z)
 
-    def cell_range(c):
-        """Sample range [begin, end) of neighbour cell c (0..8, row-major over dy, dx) of each lane."""
-        qx, qy = cell_x + mi.Int32(c % 3) - 1, cell_y + mi.Int32(c // 3) - 1
-        inside = (qx >= 0) & (qx < width) & (qy >= 0) & (qy < height)
-        cell = mi.UInt32(dr.select(inside, qy * width + qx, 0))
-        begin = dr.gather(mi.UInt32, starts, cell, inside)
-        return begin, dr.select(inside, dr.gather(mi.UInt32, starts, cell + 1, inside), begin)
-
-    def advance(c, j, end, *rest):
-        """One sample of the current cell, or on to the next cell when it is done (one loop for
-        all nine cells: tracing nine loops cost more than running them)."""
-        done = j >= end
-        following = dr.minimum(c + 1, 8)
-        next_begin, next_end = cell_range(following)
-        moved = body(dr.select(done, 0, j), end, *rest)  # a finished cell's j may point past the samples
-        c_out = dr.select(done, c + 1, c)
-        j_out = dr.select(done, next_begin, moved[0])
-        end_out = dr.select(done, next_end, end)
-        rest_out = [dr.select(done, old, new) for old, new in zip(rest, moved[2:])]
-        return (c_out, j_out, end_out, *rest_out)
-
-    first_begin, first_end = cell_range(mi.UInt32(0))
-    state = dr.while_loop((dr.select(active, mi.UInt32(0), mi.UInt32(9)), first_begin, first_end, *moments),
-                          lambda c, j, end, *rest: (c < 9) & ((j < end) | (c < 8)), advance)
-    moments = list(state[3:])
-    count, sx, sy, sz, sxx, sxy, sxz, syy, syz, szz = moments
+    # a lane stops at k neighbours, visited centre rows first
+    state = dr.while_loop((mi.UInt32(0), *moments), lambda i, count, *rest: (i < total) & (count < k), body)
+    count, sx, sy, sz, sxx, sxy, sxz, syy, syz, szz = state[1:]
     inverse = dr.rcp(dr.maximum(count, 1.0))
     mx, my, mz = sx * inverse, sy * inverse, sz * inverse
     cxx, cxy, cxz = sxx - count * mx * mx, sxy - count * mx * my, sxz - count * mx * mz
@@ -161,9 +187,9 @@ def _plane_kernel(xy, points, depth, starts, lane, active, width: int, height: i
     # refine: the ray t * ray meets the plane through the centroid c = own + mean d at t = n.c / n.ray
     denominator = dr.dot(normal, ray)
     refined = dr.select(dr.abs(denominator) > 1e-6,
-                        dr.dot(normal, own + mi.Vector3f(mx, my, mz)) / denominator, own_depth)
-    refined = dr.select(valid & (dr.abs(refined - own_depth) <= gap), refined, own_depth)
-    return normal, valid, count, refined
+                        dr.dot(normal, own + mi.Vector3f(mx, my, mz)) / denominator, own.z)
+    refined = dr.select(valid & (dr.abs(refined - own.z) <= gap), refined, own.z)
+    return dr.select(valid, normal, dr.nan), count, refined
 
 
 _FROZEN: dict[tuple, object] = {}
@@ -171,18 +197,23 @@ _FROZEN: dict[tuple, object] = {}
 
 def _frozen_plane_kernel(key: tuple):
     """The plane kernel as a frozen Dr.Jit function, recorded once and then replayed without
-    tracing. There is one per lane count, grid and settings, because a frozen function bakes
+    tracing. There is one per lane count, grid, settings and camera, because a frozen function bakes
     these in and must never see others."""
     if key not in _FROZEN:
         import drjit as dr
 
         mi = mitsuba()
-        _, _, width, height, radius, gap, k, min_condition = key
+        _, _, width, height, radius, gap, k, min_condition, intrinsics = key
 
-        def plane(xy, points, depth, starts, count):
-            index = dr.arange(mi.UInt32, dr.width(xy))
-            return _plane_kernel(xy, points, depth, starts, dr.minimum(index, count - 1), index < count, width, height,
-                                 radius, gap, k, min_condition)
+        def plane(points, starts, order, count):
+            """The kernel, its results scattered back into input order."""
+            index = dr.arange(mi.UInt32, dr.width(points))
+            results = _plane_kernel(points, starts, dr.minimum(index, count - 1), index < count, width, height,
+                                    radius, gap, k, min_condition, intrinsics)
+            unsorted = [dr.zeros(type(value), dr.width(points)) for value in results]
+            for target, value in zip(unsorted, results):
+                dr.scatter(target, value, order)
+            return unsorted
 
         _FROZEN[key] = dr.freeze(plane)
     return _FROZEN[key]
@@ -200,21 +231,14 @@ def fit_normals(bins: SampleBins, settings: NormalSettings) -> NormalResult:
 
     n = bins.count
     width, height = bins.grid
-    lanes = _bucket(n)
-    key = (lanes, dr.width(bins.starts), width, height, float(settings.radius), float(settings.max_depth_gap),
-           float(settings.k), float(settings.min_condition))
-    pad = dr.minimum(dr.arange(mi.UInt32, lanes), n - 1)
-    normal, valid, count, refined = _frozen_plane_kernel(key)(
-        dr.gather(mi.Point2f, bins.xy, pad), dr.gather(mi.Point3f, bins.points, pad),
-        dr.gather(mi.Float, bins.depth, pad), bins.starts, dr.opaque(mi.UInt32, n))
-    dr.eval(normal, valid, count, refined)
-    unsort = np.empty(n, np.int64)
-    unsort[bins.order] = np.arange(n)
-    valid_np = np.asarray(valid)[:n][unsort]
-    normals = device_arrays.host(normal, np.float32)[:n][unsort]
-    normals[~valid_np] = np.nan
-    return NormalResult(normals, np.asarray(refined)[:n][unsort].astype(np.float32),
-                        np.asarray(count)[:n][unsort].astype(np.int32), valid_np)
+    key = (bins.lanes, dr.width(bins.starts), width, height, float(settings.radius), float(settings.max_depth_gap),
+           float(settings.k), float(settings.min_condition), bins.intrinsics)
+    normal, count, refined = _frozen_plane_kernel(key)(bins.points, bins.starts, bins.order,
+                                                       dr.opaque(mi.UInt32, n))
+    dr.eval(normal, count, refined)
+    normals = device_arrays.host(normal, np.float32)[:n]
+    return NormalResult(normals, np.asarray(refined)[:n], np.asarray(count)[:n].astype(np.int32),
+                        ~np.isnan(normals[:, 0]))
 
 
 def estimate_normals(camera: PinholeCamera, samples: np.ndarray, settings: NormalSettings = NormalSettings()
