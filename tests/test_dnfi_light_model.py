@@ -232,3 +232,12 @@ def test_device_thresholds_equal_the_host_histogram(rng):
     on_device = device_thresholds(mitsuba().Color3f(*[device_arrays.floats(intensity[:, c]) for c in range(3)]), 0.8)
     # float32 atomics on the device, float64 on the host: at most one 0.4 % bin apart
     np.testing.assert_allclose(on_device, [intensity_threshold(intensity[:, c], 0.8) for c in range(3)], rtol=0.005)
+
+
+def test_visibility_removes_exactly_the_hidden_vals(rng):
+    model = LightModel(rng.uniform(1, 2, (2, 3)), np.tile([0, -1.0, 0], (2, 1)), rng.uniform(size=(2, 3)),
+                       rng.uniform(0.01, 0.1, 2))
+    first_only = LightModel(model.positions[:1], model.normals[:1], model.intensity[:1], model.area[:1])
+    points, normals = rng.uniform(0, 0.5, (5, 3)), np.tile([0, 1.0, 0], (5, 1))
+    np.testing.assert_allclose(model.irradiance(points, normals, np.tile([1.0, 0.0], (5, 1))),
+                               first_only.irradiance(points, normals), rtol=1e-6)

@@ -43,14 +43,17 @@ class LightModel:
     def count(self) -> int:
         return len(self.positions)
 
-    def irradiance(self, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
-        """Unoccluded irradiance (N, 3) W/m^2 from all VALs at points (N, 3) with normals (N, 3), eq. 5.4."""
+    def irradiance(self, points: np.ndarray, normals: np.ndarray, visibility: np.ndarray | None = None) -> np.ndarray:
+        """Irradiance (N, 3) W/m^2 from all VALs at points (N, 3) with normals (N, 3), eq. 5.4;
+        unoccluded, or weighted by ``visibility`` (N, M) in [0, 1] of each VAL from each point."""
         d = self.positions[None, :, :] - np.asarray(points, np.float64)[:, None, :]  # (N, M, 3)
         r2 = np.sum(d * d, axis=2)
         direction = d / np.sqrt(np.maximum(r2, 1e-12))[..., None]
         cos_receiver = np.clip(np.sum(direction * np.asarray(normals, np.float64)[:, None, :], axis=2), 0, None)
         cos_emitter = np.clip(-np.sum(direction * self.normals[None], axis=2), 0, None)
         weight = np.pi * cos_receiver * cos_emitter / (np.pi * r2 + self.area[None])
+        if visibility is not None:
+            weight = weight * visibility
         return (weight @ self.intensity).astype(np.float32)
 
     def main_light(self, centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -2,7 +2,12 @@
 atlas 1024^2, 4 cameras, 4k samples, 16 clusters, 20 iterations), its irradiance against path
 tracing, the VALs' jitter under static light, how closely they follow a moving light, and the
 message size; each at the thesis's tau 0.9 and at 0.3, with and without the atlas's running
-average."""
+average.
+
+The VALs' irradiance at a probe is shadowed by the reconstructed geometry, as a client's shadow
+maps shade it. The issue's error figure is the median over the probes that see the lights: at
+least SEES_LIGHT of their path-traced irradiance comes straight from the emitters (the others,
+the object's sideways probes, see mostly walls); the median over all probes is reported too."""
 
 from __future__ import annotations
 
@@ -28,12 +33,16 @@ STEPS = ("update_atlas_geometry", "render_depth", "camera_footprints", "sh_setup
          "find_threshold", "split_atlas", "sampling", "kmeans", "integrate_clusters", "sh_projection")
 
 
+SEES_LIGHT = 0.25  # a probe sees the lights when at least this share of its irradiance comes from them directly
+
+
 def path_traced_irradiance(renderer: RealityRenderer, points: np.ndarray, normals: np.ndarray,
-                           samples: int = 4096, seed: int = 0) -> np.ndarray:
-    """Irradiance (N, 3) at points with normals by cosine-weighted path tracing of the real scene."""
+                           samples: int = 4096, seed: int = 0, max_depth: int = 8) -> np.ndarray:
+    """Irradiance (N, 3) at points with normals by cosine-weighted path tracing of the real scene;
+    ``max_depth`` 1 gives the light that comes straight from the emitters."""
     mi = mitsuba()
     scene = renderer.mitsuba_scene("real")
-    integrator = mi.load_dict({"type": "path", "max_depth": 8})
+    integrator = mi.load_dict({"type": "path", "max_depth": max_depth})
     local = sample_cosine_hemisphere(hammersley(samples))
     out = []
     for point, normal in zip(points, normals):
@@ -55,19 +64,32 @@ def probes(centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.vstack([np.tile(centre, (len(normals), 1)), floor]), np.vstack([normals, np.tile([0, 1.0, 0], (4, 1))])
 
 
+def val_visibility(server: LightServer, model: LightModel, points: np.ndarray, start: float = 0.02) -> np.ndarray:
+    """(N, M) 1 where VAL m is visible from point n through the reconstructed geometry, as the
+    client's shadow maps see it (rays stop ``start`` short of the light, see ShadowMaps), else 0."""
+    offset = model.positions[None, :, :] - points[:, None, :]
+    distance = np.linalg.norm(offset, axis=2)
+    directions = (offset / np.maximum(distance, 1e-9)[..., None]).reshape(-1, 3)
+    origins = np.repeat(points, model.count, axis=0) + 1e-3 * directions
+    hit_distance, _, hit = server.mesh.trace(origins, directions)
+    blocked = hit & (hit_distance < distance.ravel() - start)
+    return (~blocked).reshape(distance.shape).astype(np.float64)
+
+
 def accuracy(recording, settings: ServerSettings, truth: np.ndarray, points: np.ndarray, normals: np.ndarray,
-             frames: int) -> tuple[float, list[float], float | None, LightServer, LightModel]:
-    """Median relative irradiance error of VALs + SH at the probes, per-probe errors, and the mean
-    VAL movement (mm) between consecutive frames of a static light."""
+             frames: int) -> tuple[np.ndarray, float | None, LightServer, LightModel]:
+    """Relative irradiance error (N,) of VALs (shadowed by the reconstructed geometry, as a client
+    shades) plus SH at the probes, and the mean VAL movement (mm) between consecutive frames of a
+    static light."""
     server = LightServer.for_recording(recording, settings)
     models = [server.update(recording.images(t), float(t))[0] for t in range(frames)]
     jitter = [np.linalg.norm(b.positions - a.positions, axis=1).mean() * 1e3 for a, b in zip(models, models[1:])
               if a.count == b.count]
     model = models[-1]
-    predicted = model.irradiance(points, normals) + sh.evaluate(sh.irradiance_from_radiance(model.sh[0]), normals)
+    predicted = model.irradiance(points, normals, val_visibility(server, model, points)) + \
+        sh.evaluate(sh.irradiance_from_radiance(model.sh[0]), normals)
     relative = np.linalg.norm(predicted - truth, axis=1) / np.linalg.norm(truth, axis=1)
-    return float(np.median(relative)), [float(r) for r in relative], (float(np.mean(jitter)) if jitter else None), \
-        server, model
+    return relative, (float(np.mean(jitter)) if jitter else None), server, model
 
 
 def follow(out: Path, settings: ServerSettings, frames: int = 4, resolution: int = 256, spp: int = 16) -> list[float]:
@@ -114,14 +136,19 @@ def run(out: Path, frames: int = 5, resolution: int = 512, spp: int = 32, atlas:
     simulate_fisheye_rig(scene, base_dir, rig, frames, resolution, render=RenderSettings(spp=spp))
     recording = read_rig(rig)
     points, probe_normals = probes(recording.object_centres[0])
-    truth = path_traced_irradiance(RealityRenderer(scene, base_dir), points, probe_normals)
+    renderer = RealityRenderer(scene, base_dir)
+    truth = path_traced_irradiance(renderer, points, probe_normals)
+    direct_share = (path_traced_irradiance(renderer, points, probe_normals, max_depth=1).sum(1) / truth.sum(1))
+    sees_light = direct_share >= SEES_LIGHT
     settings = ServerSettings(atlas=atlas)
-    error, per_probe, jitter, server, model = accuracy(recording, settings, truth, points, probe_normals, frames)
+    per_probe, jitter, server, model = accuracy(recording, settings, truth, points, probe_normals, frames)
     variants = {}
     for name, change in VARIANTS.items():
         variant = ServerSettings(atlas=atlas, **change)
-        e, _, j, variant_server, _ = accuracy(recording, variant, truth, points, probe_normals, frames)
-        variants[name] = {"irradiance_rel_error": e, "val_jitter_mm": j, "follow_error_mm": follow(out, variant),
+        errors, j, variant_server, _ = accuracy(recording, variant, truth, points, probe_normals, frames)
+        variants[name] = {"irradiance_rel_error": float(np.median(errors[sees_light])),
+                          "irradiance_rel_error_all_probes": float(np.median(errors)), "val_jitter_mm": j,
+                          "follow_error_mm": follow(out, variant),
                           "total_ms": per_update_ms(variant_server.timer.medians_ms())}
     medians = server.timer.medians_ms()
     return {
@@ -132,8 +159,10 @@ def run(out: Path, frames: int = 5, resolution: int = 512, spp: int = 32, atlas:
         "steps_ms": {k: medians[k] for k in STEPS if k in medians},
         "total_ms": per_update_ms(medians),
         "setup_ms": float(sum(medians[s] for s in SETUP)),
-        "irradiance_rel_error": error,
-        "irradiance_rel_error_per_probe": per_probe,
+        "irradiance_rel_error": float(np.median(per_probe[sees_light])),
+        "irradiance_rel_error_all_probes": float(np.median(per_probe)),
+        "irradiance_rel_error_per_probe": [float(e) for e in per_probe],
+        "probe_direct_share": [float(d) for d in direct_share],
         "val_jitter_mm": jitter,
         "follow_error_mm": follow(out, settings),
         "variants": variants,
@@ -148,11 +177,14 @@ def table(figures: dict) -> Table:
         t.add_column(column, justify="left" if column == "figure" else "right")
     rows = [("total_ms per update (atlas 1024^2, 4 cameras)", f"{figures['total_ms']:.0f}", "<= 47 (aim 25)"),
             ("setup_ms (atlas geometry, depth maps, footprints; once)", f"{figures['setup_ms']:.0f}", ""),
-            ("irradiance_rel_error (median of 9 probes)", f"{figures['irradiance_rel_error']:.1%}", "<= 10 %"),
+            (f"irradiance_rel_error (median of the {sum(d >= SEES_LIGHT for d in figures['probe_direct_share'])} "
+             "probes that see the lights)", f"{figures['irradiance_rel_error']:.1%}", "<= 10 %"),
+            ("irradiance_rel_error_all_probes (median of 9)", f"{figures['irradiance_rel_error_all_probes']:.1%}", ""),
             ("val_jitter_mm (static light)", f"{figures['val_jitter_mm']:.2f}", "<= 1"),
             ("follow_error_mm (moving light, per frame)", " ".join(f"{e:.0f}" for e in figures["follow_error_mm"]), ""),
-            *[(f"  {name}: ms / error / jitter mm / follow mm",
-               f"{v['total_ms']:.0f} / {v['irradiance_rel_error']:.1%} / {v['val_jitter_mm']:.2f} / "
+            *[(f"  {name}: ms / error (all) / jitter mm / follow mm",
+               f"{v['total_ms']:.0f} / {v['irradiance_rel_error']:.1%} ({v['irradiance_rel_error_all_probes']:.1%}) / "
+               f"{v['val_jitter_mm']:.2f} / "
                + " ".join(f"{e:.0f}" for e in v["follow_error_mm"]), "")
               for name, v in figures["variants"].items()],
             ("bytes_per_model", str(figures["bytes_per_model"]), "32 + 32 M + 108 K")]
