@@ -241,3 +241,18 @@ def test_visibility_removes_exactly_the_hidden_vals(rng):
     points, normals = rng.uniform(0, 0.5, (5, 3)), np.tile([0, 1.0, 0], (5, 1))
     np.testing.assert_allclose(model.irradiance(points, normals, np.tile([1.0, 0.0], (5, 1))),
                                first_only.irradiance(points, normals), rtol=1e-6)
+
+
+def test_vals_hold_still_over_a_wide_uniform_source_under_noise(rng):
+    """A lit floor has many nearly equal partitions into clusters; frame-to-frame noise must not
+    tip the warm-started k-means from one into another (thesis: temporal coherence)."""
+    atlas = floor_atlas()
+    atlas.radiance[:] = 10.0  # the whole floor is one wide source
+    direct, _, _ = split_atlas(atlas, tau=0.98)
+    model, centres = extract_vals(atlas, direct, ValSettings(clusters=16))
+    texel = 4.0 / 64
+    for _ in range(6):
+        noisy = direct * (1 + 0.2 * rng.standard_normal(direct.shape)).clip(0.2).astype(np.float32)
+        again, centres = extract_vals(atlas, noisy, ValSettings(clusters=16), previous=centres)
+        assert again.count == model.count
+        assert np.linalg.norm(again.positions - model.positions, axis=1).max() < 0.5 * texel

@@ -31,15 +31,21 @@ from arlight.dnfi.light_model import LightModel
 @dataclass(frozen=True)
 class ValSettings:
     """clusters: M (8 to 64 in the thesis); samples: importance samples; iterations: k-means
-    rounds per update (warm-started from the previous centres); cold_iterations: rounds of the
-    first clustering; normal_weight: lambda in m^2 (how far two samples may be apart before a normal
-    difference of 90 degrees matters as much)."""
+    rounds per update (warm-started from the previous centres); keep: the previous centres stay
+    unless the new ones lower the k-means objective on this frame's samples by more than this
+    share (under static light, noise in the samples otherwise tips Lloyd's iterations from one
+    nearly equal partition into another and lights jump by decimetres); cold_iterations and
+    cold_starts: rounds and k-means++ seedings of the first clustering (the best is kept);
+    normal_weight: lambda in m^2 (how far two samples may be apart before a normal difference of
+    90 degrees matters as much)."""
 
     clusters: int = 16
     samples: int = 4096
     iterations: int = 20
     cold_iterations: int = 200
     normal_weight: float = 0.25**2
+    keep: float = 0.02
+    cold_starts: int = 8
 
 
 def clustering_features(positions: np.ndarray, normals: np.ndarray, normal_weight: float) -> np.ndarray:
@@ -80,6 +86,12 @@ def kmeans(features: np.ndarray, start: np.ndarray, iterations: int, weights: np
         filled = sums[:, -1] > 0
         centres[filled] = sums[filled, :-1] / sums[filled, -1:]
     return centres
+
+
+def clustering_cost(features: np.ndarray, centres: np.ndarray, weights: np.ndarray) -> float:
+    """The k-means objective: the weighted sum of squared feature distances to the nearest centre."""
+    nearest = centres[nearest_centre(features, centres)]
+    return float(np.sum(weights * np.sum((features - nearest) ** 2, axis=1)))
 
 
 def initial_centres(features: np.ndarray, count: int, seed: int = 0) -> np.ndarray:
@@ -134,9 +146,15 @@ class ValExtractor:
             samples = self.features[texels]
             clusters = min(s.clusters, len(texels))
             warm = previous is not None and len(previous) == clusters
-            start = previous if warm else initial_centres(samples, clusters)
-            # a cold start runs to convergence, so that later frames only follow changes in the light
-            centres = kmeans(samples, start, s.iterations if warm else s.cold_iterations, counts)
+            if warm:
+                centres = kmeans(samples, previous, s.iterations, counts)
+                if clustering_cost(samples, centres, counts) > (1.0 - s.keep) * clustering_cost(samples, previous,
+                                                                                                counts):
+                    centres = np.asarray(previous, np.float64)  # hardly better: the lights stay where they were
+            else:  # the best of several seedings, each run to convergence: later frames only follow the light
+                runs = [kmeans(samples, initial_centres(samples, clusters, seed), s.cold_iterations, counts)
+                        for seed in range(s.cold_starts)]
+                centres = min(runs, key=lambda c: clustering_cost(samples, c, counts))
         with timer.step("integrate_clusters"):
             sums = self._cluster_sums(intensity, weight, centres)
         return self._lights(sums), centres
