@@ -65,15 +65,22 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
     base = np.where(gbuffer.virtual.ravel()[:, None], gbuffer.indirect.reshape(-1, 3), background.reshape(-1, 3))
     if model.count == 0 or lists.entries == 0:
         return ShadedFrame(base.reshape(h, w, 3).astype(np.float32), 0, 0)
-    hit = np.isfinite(gbuffer.depth).ravel()
     tile = grid.tile_of_pixels(h, w).ravel()
-    offsets = lists.offsets
-    start, end = offsets[tile], np.where(hit, offsets[tile + 1], offsets[tile])
-    x = device_arrays.points(gbuffer.position.reshape(-1, 3))
-    n = device_arrays.vectors(gbuffer.normal.reshape(-1, 3))
-    rho = device_arrays.vectors(gbuffer.reflectance.reshape(-1, 3))
-    z = device_arrays.floats(np.where(hit, gbuffer.depth.ravel(), 0.0))
-    virtual = device_arrays.floats(gbuffer.virtual.ravel().astype(np.float32)) > 0.5
+    start, end = lists.offsets[tile], lists.offsets[tile + 1]
+    # only pixels with a surface and a non-empty list run the kernel (culling's whole gain)
+    lit = np.flatnonzero(np.isfinite(gbuffer.depth).ravel() & (end > start))
+    if len(lit) == 0:
+        return ShadedFrame(base.reshape(h, w, 3).astype(np.float32), 0, 0)
+    def at_lit(image: np.ndarray) -> np.ndarray:
+        """The lit pixels' rows of an (H, W, ...) image (np.take: fancy indexing is 7x slower)."""
+        return np.take(image.reshape(h * w, -1), lit, axis=0)
+
+    start, end = start[lit], end[lit]
+    x = device_arrays.points(at_lit(gbuffer.position))
+    n = device_arrays.vectors(at_lit(gbuffer.normal))
+    rho = device_arrays.vectors(at_lit(gbuffer.reflectance))
+    z = device_arrays.floats(at_lit(gbuffer.depth).ravel())
+    virtual = device_arrays.floats(at_lit(gbuffer.virtual).ravel().astype(np.float32)) > 0.5
     light_index = device_arrays.uints(lists.lights)
     z_start, z_end = device_arrays.floats(lists.z_start), device_arrays.floats(lists.z_end)
     positions = device_arrays.floats(model.positions.ravel())
@@ -84,7 +91,7 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
     real_maps, virtual_maps = maps.device_maps()
     resolution, bias = maps.resolution, float(maps.bias)
     materials_data = device_arrays.floats(material_table(materials or []).ravel())
-    object_index = device_arrays.uints(np.maximum(gbuffer.object.ravel(), 0))
+    object_index = device_arrays.uints(np.maximum(at_lit(gbuffer.object).ravel(), 0))
     camera = [float(v) for v in (np.zeros(3) if eye is None else eye)]
     m = [dr.gather(mi.Float, materials_data, object_index * 12 + c) for c in range(12)]
     kind = dr.select(virtual, m[0], 0.0) if materials else mi.Float(0.0)
@@ -135,10 +142,13 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
         total = total + dr.select(facing, radiance * factor, 0.0)
         return i + 1, stop, total, tests + mi.UInt32(facing)
 
-    lanes = h * w
+    lanes = len(lit)
     state = (device_arrays.uints(start), device_arrays.uints(end), dr.zeros(mi.Vector3f, lanes), dr.zeros(mi.UInt32, lanes))
     _, _, total, tests = dr.while_loop(state, cond, body, labels=("i", "stop", "total", "tests"),
                                        label="tiled differential shading")
-    radiance = base + device_arrays.host(total)
-    return ShadedFrame(radiance.reshape(h, w, 3).astype(np.float32), int((end - start).sum()),
-                       int(np.asarray(tests, np.int64).sum()))
+    radiance = base.astype(np.float32)
+    if len(lit) == h * w:
+        radiance += device_arrays.host(total, np.float32)
+    else:
+        radiance[lit] += device_arrays.host(total, np.float32)
+    return ShadedFrame(radiance.reshape(h, w, 3), int((end - start).sum()), int(np.asarray(tests, np.int64).sum()))
