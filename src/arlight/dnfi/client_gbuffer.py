@@ -9,7 +9,8 @@ coordinates.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -48,16 +49,31 @@ class ClientObject:
 @dataclass
 class ClientGBuffer:
     """(H, W) images: depth (camera z, metres, inf where nothing), virtual (bool), object (int,
-    the virtual object's index, -1 elsewhere), position, normal (unit, facing the camera),
-    reflectance (diffuse), indirect (virtual pixels' PRT radiance)."""
+    the virtual object's index, -1 elsewhere), indirect (virtual pixels' PRT radiance), and, read
+    back from the device on first use, position, normal (unit, facing the camera) and
+    reflectance (diffuse). ``surfaces`` holds the last three as device 3-vectors (one lane per
+    pixel, row-major), which the shading kernel reads without a round trip through the host."""
 
     depth: np.ndarray
     virtual: np.ndarray
     object: np.ndarray
-    position: np.ndarray
-    normal: np.ndarray
-    reflectance: np.ndarray
     indirect: np.ndarray
+    surfaces: dict = field(repr=False)
+
+    def _image(self, name: str) -> np.ndarray:
+        return device_arrays.host(self.surfaces[name], np.float32).reshape(*self.depth.shape, 3)
+
+    @cached_property
+    def position(self) -> np.ndarray:
+        return self._image("position")
+
+    @cached_property
+    def normal(self) -> np.ndarray:
+        return self._image("normal")
+
+    @cached_property
+    def reflectance(self) -> np.ndarray:
+        return self._image("reflectance")
 
     @property
     def coverage(self) -> float:
@@ -116,5 +132,4 @@ def client_gbuffer(world_from_camera: np.ndarray, camera_directions: np.ndarray,
         return device_arrays.host(value, np.float32).reshape(h, w, *(() if dr.depth_v(value) == 1 else (3,)))
 
     return ClientGBuffer(image(depth), np.asarray(virtual).reshape(h, w), np.asarray(index).reshape(h, w),
-                         image(si.p), image(normal),
-                         image(reflectance), image(indirect))
+                         image(indirect), {"position": mi.Vector3f(si.p), "normal": normal, "reflectance": reflectance})

@@ -75,10 +75,16 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
         """The lit pixels' rows of an (H, W, ...) image (np.take: fancy indexing is 7x slower)."""
         return np.take(image.reshape(h * w, -1), lit, axis=0)
 
+    every = len(lit) == h * w
+    lit_lanes = None if every else device_arrays.uints(lit)
+
+    def surface(name: str):
+        """A G-buffer surface attribute at the lit pixels, on the device."""
+        value = gbuffer.surfaces[name]
+        return value if every else mi.Vector3f(*[dr.gather(mi.Float, component, lit_lanes) for component in value])
+
     start, end = start[lit], end[lit]
-    x = device_arrays.points(at_lit(gbuffer.position))
-    n = device_arrays.vectors(at_lit(gbuffer.normal))
-    rho = device_arrays.vectors(at_lit(gbuffer.reflectance))
+    x, n, rho = mi.Point3f(surface("position")), surface("normal"), surface("reflectance")
     z = device_arrays.floats(at_lit(gbuffer.depth).ravel())
     virtual = device_arrays.floats(at_lit(gbuffer.virtual).ravel().astype(np.float32)) > 0.5
     light_index = device_arrays.uints(lists.lights)
