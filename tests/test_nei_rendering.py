@@ -230,3 +230,33 @@ def test_glossy_objects_in_a_white_furnace_reflect_their_directional_albedo(mate
     hits = PrimaryHits(np.ones(400, bool), np.tile(obj.centre + [0.0, 0.2, 0.0], (400, 1)), normal, normal)
     radiance = shade_object(obj, hits, EnvironmentMapQuery(impostor), 64, "none").mean(axis=0)
     np.testing.assert_allclose(radiance, directional_albedo_at_normal_incidence(material.brdf()), rtol=0.03)
+
+
+def plate_bounce(obj: VirtualObject, impostor, point: np.ndarray, normal: np.ndarray, count: int = 8192):
+    """Mean radiance of the object's diffuse bounce from ``count`` lanes at one surface point, the
+    object's own volume shading it."""
+    from arlight.nei.object_volume import ObjectHit
+
+    mi = mitsuba()
+    hit = ObjectHit(mi.Float(np.zeros(count, np.float32)), mi.Float(np.zeros(count, np.float32)),
+                    device_arrays.points(np.tile(point, (count, 1))), device_arrays.vectors(np.tile(normal, (count, 1))),
+                    mi.Color3f(0.5, 0.5, 0.5))
+    return device_arrays.host(hit.bounce(ImpostorTracer(impostor), obj.volume.voxel, 3, obj.volume)).mean(axis=0)
+
+
+def test_the_objects_bounce_is_shaded_by_its_own_body():
+    """Two parallel square plates (half side b) a gap g = b apart in a white furnace: the lower
+    plate's inner face sees its partner over the view factor F = (4 / pi) A / sqrt(1 + A^2)
+    atan(A / sqrt(1 + A^2)), A = b / g = 1; its bounce keeps albedo L (1 - F). Its outer face sees
+    only the room: albedo L (no self-shadowing acne)."""
+    _, impostor, centre = furnace(1.0)
+    plates = trimesh.util.concatenate([trimesh.creation.box((0.4, 0.03, 0.4)),
+                                       trimesh.creation.box((0.4, 0.03, 0.4)).apply_translation((0, 0.23, 0))])
+    obj = VirtualObject(TriangleMesh.from_trimesh(plates), centre - [0, 0.2, 0], volume_resolution=(64, 64, 64),
+                        material=ObjectMaterial("lambert", (0.5, 0.5, 0.5)))
+    bottom = centre[1] - 0.2
+    view_factor = 4 / np.pi / np.sqrt(2) * np.arctan(1 / np.sqrt(2))
+    inner = plate_bounce(obj, impostor, np.array([centre[0], bottom + 0.03, centre[2]]), np.array([0, 1.0, 0]))
+    outer = plate_bounce(obj, impostor, np.array([centre[0], bottom, centre[2]]), np.array([0, -1.0, 0]))
+    assert inner[0] == pytest.approx(0.5 * (1 - view_factor), rel=0.08)
+    assert outer[0] == pytest.approx(0.5, rel=0.03)

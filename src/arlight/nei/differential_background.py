@@ -76,7 +76,7 @@ class DifferentialPlan:
         o, w, cone = (device_arrays.take(a, index) for a in (self.origins, self.directions, self.solid_angle))
         real = environment.query(o, w, cone)
         hit = volume.march(o, w, cone, t_limit=real.distance)
-        change = (1.0 - hit.transmittance) * (hit.bounce(environment, volume.voxel, seed) - real.radiance)
+        change = (1.0 - hit.transmittance) * (hit.bounce(environment, volume.voxel, seed, volume) - real.radiance)
         per_lane = device_arrays.host(change)
         owner = self.chosen // self.samples
         sums = np.stack([np.bincount(owner, per_lane[:, c], minlength=count) for c in range(3)], axis=1)

@@ -70,16 +70,25 @@ class ObjectHit:
     normal: object
     albedo: object
 
-    def bounce(self, environment, offset: float, seed: int):
+    def bounce(self, environment, offset: float, seed: int, occluder: "ObjectVolume | None" = None):
         """The radiance (mi.Color3f) the object sends back along each lane, taken as diffuse
         (thesis section 7.4.4): its albedo times the environment seen by one cosine-distributed
-        cone from ``offset`` metres off the surface it touched."""
+        cone from ``offset`` metres off the surface it touched; with ``occluder`` (the object's
+        own volume) the cone's axis also marches it as a ray, so that the object shades itself
+        (its underside does not see the room through its own body). A ray, because a cone as
+        wide as this one reads coarse levels that average thin parts of the object away: two
+        parallel plates hid 14 % of each other's hemisphere that way instead of their view factor
+        of 55 % (tests/test_nei_rendering.py); one random ray per lane is unbiased."""
         mi = mitsuba()
         import drjit as dr
 
         directions, pdf = cosine_directions(self.normal, lane_rng(dr.width(self.normal), seed))
-        incoming = environment.query(self.position + self.normal * offset, directions, cone_solid_angle(pdf, 1))
-        return mi.Color3f(self.albedo * incoming.radiance)
+        origins, cone = self.position + self.normal * offset, cone_solid_angle(pdf, 1)
+        incoming = environment.query(origins, directions, cone).radiance
+        if occluder is not None:
+            ray = dr.zeros(mi.Float, dr.width(directions))
+            incoming = incoming * occluder.march(origins, directions, ray, start=offset).transmittance
+        return mi.Color3f(self.albedo * incoming)
 
 
 @dataclass
