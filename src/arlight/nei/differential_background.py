@@ -8,10 +8,10 @@ that miss it (set F, ray 1) contribute nothing and are never traced. Of the hits
 ``cache`` (|Ha|) are traced (the first ones drawn: candidates are independent and identically
 distributed, so that is a uniformly random subset); the rest (Hb) are accounted for by the
 factor |H| / |Ha|. A traced cone looks up the environment (radiance L_r and the distance d_r of
-the real surface it meets) and marches the object's volume up to d_r (a nearer real surface
-hides the object: ray 3). Where it meets the object (ray 2), the object's radiance L_v comes
-from one diffuse bounce into the environment; Delta L(x, w) = (1 - alpha)(L_v - L_r), alpha the
-transmittance through the object.
+the real surface it meets) and its axis marches the object's volume as a ray up to d_r (a
+nearer real surface hides the object: ray 3). Where it meets the object (ray 2), the object's
+radiance L_v comes from one diffuse bounce into the environment, shaded by the object's own
+body; Delta L(x, w) = (1 - alpha)(L_v - L_r), alpha the transmittance through the object.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from arlight.core import device_arrays
+from arlight.core.backend import mitsuba
 from arlight.nei.environment_query import EnvironmentQuery
 from arlight.nei.object_volume import ObjectVolume
 from arlight.nei.surface_sampling import surface_cones
@@ -68,6 +69,9 @@ class DifferentialPlan:
               seed: int = 0) -> np.ndarray:
         """Delta L ``(P, 3)`` (reference space) given the reflectance ``(P, 3)`` of the points
         (only rows of :attr:`affected` points are read)."""
+        import drjit as dr
+
+        mi = mitsuba()
         count = len(self.hits)
         delta = np.zeros((count, 3))
         if len(self.chosen) == 0:
@@ -75,7 +79,9 @@ class DifferentialPlan:
         index = device_arrays.uints(self.chosen)
         o, w, cone = (device_arrays.take(a, index) for a in (self.origins, self.directions, self.solid_angle))
         real = environment.query(o, w, cone)
-        hit = volume.march(o, w, cone, t_limit=real.distance)
+        # the object blocks the cone's axis as a ray: the widest cones' "largest occupancy along
+        # the way" is exact only for convex objects and left the Bunny's shadow 25 % too weak
+        hit = volume.march(o, w, dr.zeros(mi.Float, dr.width(w)), t_limit=real.distance)
         change = (1.0 - hit.transmittance) * (hit.bounce(environment, volume.voxel, seed, volume) - real.radiance)
         per_lane = device_arrays.host(change)
         owner = self.chosen // self.samples
