@@ -71,6 +71,7 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
     lit = np.flatnonzero(np.isfinite(gbuffer.depth).ravel() & (end > start))
     if len(lit) == 0:
         return ShadedFrame(base.reshape(h, w, 3).astype(np.float32), 0, 0)
+
     def at_lit(image: np.ndarray) -> np.ndarray:
         """The lit pixels' rows of an (H, W, ...) image (np.take: fancy indexing is 7x slower)."""
         return np.take(image.reshape(h * w, -1), lit, axis=0)
@@ -153,7 +154,7 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
     _, _, total, tests = dr.while_loop(state, cond, body, labels=("i", "stop", "total", "tests"),
                                        label="tiled differential shading")
     radiance = base.astype(np.float32)
-    if len(lit) == h * w:
+    if every:
         radiance += device_arrays.host(total, np.float32)
     else:
         radiance[lit] += device_arrays.host(total, np.float32)

@@ -31,8 +31,8 @@ from arlight.core.cameras import PinholeCamera
 class NormalSettings:
     """radius: disk radius in pixels (device specific: sparse Tango-like depth at 320x240 wants
     about 12, dense depth sampled every 2nd pixel about 4.5); k: the most samples a neighbourhood
-    takes (in the order of the cells visited); max_depth_gap: metres; min_condition: the smallest
-    accepted determinant relative to the square of the neighbourhood's spread."""
+    takes (the rows of cells nearest to the sample first); max_depth_gap: metres; min_condition:
+    the smallest accepted determinant relative to the square of the neighbourhood's spread."""
 
     radius: float = 12.0
     k: int = 64
