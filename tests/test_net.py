@@ -145,3 +145,14 @@ def test_clients_reconnect_after_the_server_restarts():
         client.stop()
         await task
     asyncio.run(scenario())
+
+
+@pytest.mark.slow
+def test_benchmark_clients_in_other_processes_receive_every_model():
+    """The dnfi-net machinery end to end: a server process, client worker processes, 30 Hz."""
+    from arlight.eval.bench_dnfi_net import _measure
+
+    run = _measure(4, 0.5)
+    assert run["published"] >= 10 and run["received"] == run["expected_received"]
+    assert run["missed"] == 0 and run["stale_at_end"] == 0
+    assert 0 < run["p50_ms"] <= run["p99_ms"] < 1000
