@@ -179,3 +179,16 @@ def test_push_pull_fills_holes_from_neighbours(rng):
     filled, _ = push_pull(ramp, mask)
     assert np.abs(filled[10:20, 20:30, 0] - ramp[10:20, 20:30, 0]).max() < 0.1
     np.testing.assert_array_equal(filled[mask > 0], ramp[mask > 0])
+
+
+def test_a_clipped_colour_is_a_lower_bound_in_the_hash_grid():
+    def stored(*samples):
+        grid = HashGrid(capacity=1024, seed=0)
+        for value, clipped in samples:
+            grid.add(np.array([[0.001, 0.001, 0.001]], np.float32), np.zeros((1, 3), np.float32),
+                     np.full((1, 3), value, np.float32), np.ones(1, np.float32), np.array([clipped]))
+        return float(grid.cloud().radiance[0, 0])
+
+    assert stored((5.0, False), (1.0, True), (2.0, True)) == 5.0  # clipped never replaces unclipped
+    assert stored((1.0, True), (3.0, True), (2.0, True)) == 3.0  # the brightest bound stays
+    assert stored((3.0, True), (2.5, False)) == 2.5  # an unclipped colour replaces a bound

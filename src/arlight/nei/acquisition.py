@@ -63,13 +63,18 @@ def selection_input(ldr: np.ndarray, linear: np.ndarray, size: tuple[int, int], 
     if blur <= 1:
         return linear_to_gamma(cv2.resize(linear, size, interpolation=cv2.INTER_AREA), gamma)
     blurred = cv2.resize(cv2.blur(linear, (blur, blur)), size, interpolation=cv2.INTER_AREA)
-    darkest, brightest = channel_extremes(ldr)
-    clipped = (brightest >= 254.5 / 255) | (darkest <= 0.5 / 255)
-    near_clipped = cv2.dilate(clipped.astype(np.uint8), np.ones((blur, blur), np.uint8))
-    near_clipped = cv2.resize(near_clipped, size, interpolation=cv2.INTER_NEAREST) > 0
     encoded = linear_to_gamma(blurred, gamma)
-    encoded[near_clipped] = 1.0  # the selection rejects clipped input
+    encoded[clipped_near(ldr, blur, size, dark=True)] = 1.0  # the selection rejects clipped input
     return encoded
+
+
+def clipped_near(ldr: np.ndarray, box: int, size: tuple[int, int], dark: bool = False) -> np.ndarray:
+    """(H', W') bool at ``size`` (W', H'): a pixel of the encoded frame ``ldr`` (H, W, 3) within a
+    ``box`` x ``box`` window has a channel at 255 (or, with ``dark``, at 0)."""
+    darkest, brightest = channel_extremes(ldr)
+    clipped = (brightest >= 254.5 / 255) | ((darkest <= 0.5 / 255) if dark else False)
+    near = cv2.dilate(clipped.astype(np.uint8), np.ones((box, box), np.uint8))
+    return cv2.resize(near, size, interpolation=cv2.INTER_NEAREST) > 0
 
 
 @dataclass
@@ -180,9 +185,11 @@ class AcquisitionPipeline:
             source = cv2.blur(source, (3, 3))
             at = np.clip(np.round(samples[good, :2]).astype(np.int64), 0, [camera.width - 1, camera.height - 1])
             radiance = apply_transform(source[at[:, 1], at[:, 0]], result.compensation.C)
+            # a colour with a saturated pixel in its box is only a lower bound of the radiance
+            clipped = clipped_near(frame.colour_ldr, 3, (camera.width, camera.height))[at[:, 1], at[:, 0]]
             facing = np.abs(np.sum(normals.normals[good] * rays, axis=1))
             confidence = (normals.neighbours[good] / normal_settings.k * facing).astype(np.float32)
-            result.added = self.grid.add(world, world_normals, radiance, confidence)
+            result.added = self.grid.add(world, world_normals, radiance, confidence, clipped)
             result.normals_found = int(good.sum())
         with t.step("remove_samples"):
             w, h = s.gbuffer

@@ -5,6 +5,11 @@ virtual 5 mm cell's hash. An occupied slot is replaced with probability 1 / coll
 counter per slot tracking how many samples have landed there. Samples that lie in front of the
 current depth image are removed: the camera sees through them, so they are not there (any more).
 
+Beyond the thesis: a colour the camera clipped (a saturated pixel in its box) is only a lower
+bound of the radiance. It never replaces an unclipped sample, replaces a clipped one only when it
+is brighter (so a light seen at several exposures keeps its best bound instead of a random
+one), and any unclipped sample replaces it.
+
 The samples live in Dr.Jit arrays (on the GPU with the CUDA backend) so that splatting and
 removal run as device kernels; the hash, the collision counters and an occupancy mirror stay on
 the host, where the insertion decisions of a few thousand samples a frame are cheap.
@@ -40,6 +45,7 @@ class HashGrid:
         self.confidence = dr.zeros(mi.Float, capacity)
         self.occupied = dr.zeros(mi.Bool, capacity)
         self._occupied = np.zeros(capacity, bool)
+        self._clipped = np.zeros(capacity, bool)
         self.collisions = np.zeros(capacity, np.int32)
         self._rng = np.random.default_rng(seed)
         self._index = None  # compacted occupied slots, valid until the next add or removal
@@ -61,14 +67,24 @@ class HashGrid:
         return np.bitwise_xor.reduce(cells * _PRIMES, axis=1) % self.capacity
 
     def add(self, positions: np.ndarray, normals: np.ndarray, radiance: np.ndarray,
-            confidence: np.ndarray) -> int:
-        """Insert samples (N, 3), (N, 3), (N, 3), (N,); returns how many were stored."""
+            confidence: np.ndarray, clipped: np.ndarray | None = None) -> int:
+        """Insert samples (N, 3), (N, 3), (N, 3), (N,), with ``clipped`` (N,) bool marking the
+        colours the camera saturated (see the module docstring); returns how many were stored."""
         import drjit as dr
 
         mi = mitsuba()
         slots = self.slots(positions)
+        clipped = np.zeros(len(slots), bool) if clipped is None else np.asarray(clipped, bool)
         np.add.at(self.collisions, slots, 1)
-        accept = ~self._occupied[slots] | (self._rng.uniform(size=len(slots)) * self.collisions[slots] < 1.0)
+        occupied, stored_clipped = self._occupied[slots], self._clipped[slots]
+        accept = ~occupied | stored_clipped | (self._rng.uniform(size=len(slots)) * self.collisions[slots] < 1.0)
+        bound = clipped & occupied
+        if bound.any():  # a lower bound replaces only a lower bound, and only a smaller one
+            rivals = np.flatnonzero(bound & stored_clipped)
+            stored = np.asarray(dr.gather(mi.Color3f, self.radiance, mi.UInt32(slots[rivals].astype(np.uint32)))).T
+            brighter = np.zeros(len(slots), bool)
+            brighter[rivals] = np.asarray(radiance, np.float32)[rivals].max(axis=1) > stored.max(axis=1)
+            accept[bound] = brighter[bound]
         if not accept.any():
             return 0
         index = mi.UInt32(slots[accept].astype(np.uint32))
@@ -79,6 +95,7 @@ class HashGrid:
         dr.scatter(self.occupied, True, index)
         dr.eval(self.positions, self.normals, self.radiance, self.confidence, self.occupied)
         self._occupied[slots[accept]] = True
+        self._clipped[slots[accept]] = clipped[accept]
         self._index = None
         return int(accept.sum())
 
@@ -117,6 +134,7 @@ class HashGrid:
         self._index = None
         removed = np.asarray(index)[np.asarray(remove)]
         self._occupied[removed] = False
+        self._clipped[removed] = False
         self.collisions[removed] = 0
         return len(removed)
 
