@@ -124,12 +124,15 @@ def render_depths(frusta: list[LightFrustum], scene, resolution: int, clamp_near
     return depth.reshape(len(frusta), resolution, resolution).astype(np.float32)
 
 
+RAY_START = 0.02  # metres from a VAL where its real shadow rays begin (a VAL sits on its surface)
+
+
 class ShadowMaps:
     """The 2 M maps of M VALs. resolution: texels per side; bias: relative depth tolerance;
     start: metres from the light where the real map's rays begin (see :func:`render_depths`)."""
 
     def __init__(self, real_scene, virtual_scene, boxes: np.ndarray, room_corners: np.ndarray,
-                 resolution: int = 128, bias: float = 0.02, start: float = 0.02) -> None:
+                 resolution: int = 128, bias: float = 0.02, start: float = RAY_START) -> None:
         self.real_scene, self.virtual_scene = real_scene, virtual_scene
         self.boxes, self.room_corners = np.asarray(boxes), np.asarray(room_corners)
         self.resolution, self.bias, self.start = resolution, bias, start

@@ -23,6 +23,7 @@ from arlight.dnfi.codec import encode
 from arlight.dnfi.light_model import LightModel
 from arlight.dnfi.recording import read_rig
 from arlight.dnfi.server import LightServer, ServerSettings
+from arlight.dnfi.shadow_maps import RAY_START
 from arlight.eval.machine import machine_info
 from arlight.world.builtin_scenes import builtin_scene
 from arlight.world.fisheye_rig import DynamicLight, simulate_fisheye_rig
@@ -64,7 +65,7 @@ def probes(centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.vstack([np.tile(centre, (len(normals), 1)), floor]), np.vstack([normals, np.tile([0, 1.0, 0], (4, 1))])
 
 
-def val_visibility(server: LightServer, model: LightModel, points: np.ndarray, start: float = 0.02) -> np.ndarray:
+def val_visibility(server: LightServer, model: LightModel, points: np.ndarray, start: float = RAY_START) -> np.ndarray:
     """(N, M) 1 where VAL m is visible from point n through the reconstructed geometry, as the
     client's shadow maps see it (rays stop ``start`` short of the light, see ShadowMaps), else 0."""
     offset = model.positions[None, :, :] - points[:, None, :]

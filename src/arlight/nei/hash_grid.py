@@ -80,11 +80,10 @@ class HashGrid:
         accept = ~occupied | stored_clipped | (self._rng.uniform(size=len(slots)) * self.collisions[slots] < 1.0)
         bound = clipped & occupied
         if bound.any():  # a lower bound replaces only a lower bound, and only a smaller one
+            accept[bound] = False
             rivals = np.flatnonzero(bound & stored_clipped)
             stored = np.asarray(dr.gather(mi.Color3f, self.radiance, mi.UInt32(slots[rivals].astype(np.uint32)))).T
-            brighter = np.zeros(len(slots), bool)
-            brighter[rivals] = np.asarray(radiance, np.float32)[rivals].max(axis=1) > stored.max(axis=1)
-            accept[bound] = brighter[bound]
+            accept[rivals] = np.asarray(radiance, np.float32)[rivals].max(axis=1) > stored.max(axis=1)
         if not accept.any():
             return 0
         index = mi.UInt32(slots[accept].astype(np.uint32))
