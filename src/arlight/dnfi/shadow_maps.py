@@ -89,12 +89,26 @@ def fit_frustum(position: np.ndarray, boxes: np.ndarray, room_corners: np.ndarra
 
 def frusta_table(frusta: list[LightFrustum]) -> np.ndarray:
     """Per light: light_from_world's top three rows, tan_half, near, far, everywhere: (M, 16)
-    float32, the layout the culling and shading kernels read."""
+    float32, the layout the culling kernel reads."""
     table = np.zeros((len(frusta), 16), np.float32)
     for j, f in enumerate(frusta):
         table[j, :12] = f.light_from_world[:3, :].ravel()
         table[j, 12:] = (f.tan_half, f.near, f.far, float(f.everywhere))
     return table
+
+
+def projection_table(frusta: list[LightFrustum]) -> np.ndarray:
+    """Per light: light_from_world's top three rows with the first two divided by tan_half, so
+    that a point is inside the frustum's square where |x|, |y| <= z, and its texel is at
+    (x / z, y / z) in [-1, 1]^2: (M, 12) float32, the layout the shading kernel reads. A light
+    without a frustum (``everywhere``) gets z = -1 everywhere: no point is inside, no map is read."""
+    table = np.zeros((len(frusta), 3, 4), np.float32)
+    for j, f in enumerate(frusta):
+        if f.everywhere:
+            table[j, 2, 3] = -1.0
+        else:
+            table[j] = f.light_from_world[:3, :] / np.array([[f.tan_half], [f.tan_half], [1.0]])
+    return table.reshape(len(frusta), 12)
 
 
 def render_depths(frusta: list[LightFrustum], scene, resolution: int, clamp_near: bool,
@@ -201,6 +215,6 @@ class ShadowMaps:
             self._device = (flat(self.real), flat(self.virtual), self.real.size)
         return self._device[0], self._device[1]
 
-    def frusta_table(self) -> np.ndarray:
-        """:func:`frusta_table` of the current frusta."""
-        return frusta_table(self.frusta)
+    def projection_table(self) -> np.ndarray:
+        """:func:`projection_table` of the current frusta."""
+        return projection_table(self.frusta)
