@@ -51,8 +51,9 @@ class ClientGBuffer:
     """(H, W) images: depth (camera z, metres, inf where nothing), virtual (bool), object (int,
     the virtual object's index, -1 elsewhere), indirect (virtual pixels' PRT radiance), and, read
     back from the device on first use, position, normal (unit, facing the camera) and
-    reflectance (diffuse). ``surfaces`` holds the last three as device 3-vectors (one lane per
-    pixel, row-major), which the shading kernel reads without a round trip through the host."""
+    reflectance (diffuse). ``surfaces`` holds the last three, the indirect radiance and the
+    object index on the device (one lane per pixel, row-major), which the shading kernel reads
+    without a round trip through the host."""
 
     depth: np.ndarray
     virtual: np.ndarray
@@ -88,25 +89,26 @@ def virtual_scene(objects: list[ClientObject]):
                                              for k, o in enumerate(objects)}})
 
 
-def client_gbuffer(world_from_camera: np.ndarray, camera_directions: np.ndarray, shape: tuple[int, int], scene,
+def client_gbuffer(world_from_camera: np.ndarray, camera_directions, shape: tuple[int, int], scene,
                    virtual_shapes: list, objects: list[ClientObject], radiance_sh: np.ndarray,
                    start: np.ndarray | None = None) -> ClientGBuffer:
     """One ray cast per pixel into ``scene`` (Mitsuba), whose virtual shapes are
     ``virtual_shapes[k]`` for ``objects[k]`` with the light model's radiance SH
-    ``radiance_sh[k]``. camera_directions: (H W, 3) unit rays in camera space (row-major);
-    shape: (H, W); start: (H W,) metres along each ray where it starts (the next layer behind
-    a surface), or None. Everything per pixel runs in one Dr.Jit kernel."""
+    ``radiance_sh[k]``. camera_directions: the H W unit rays in camera space (row-major), a
+    device 3-vector (see :func:`device_arrays.vectors`); shape: (H, W); start: (H W,) metres
+    along each ray where it starts (the next layer behind a surface), or None. Everything per
+    pixel runs in one Dr.Jit kernel; the camera's rotation enters it as opaque scalars."""
     mi = mitsuba()
     import drjit as dr
 
-    directions = device_arrays.vectors(camera_directions @ world_from_camera[:3, :3].T)
-    forward = [float(v) for v in world_from_camera[:3, 2]]
-    origin = mi.Point3f(*[float(v) for v in world_from_camera[:3, 3]])
+    rotation = [[dr.opaque(mi.Float, float(v)) for v in row] for row in world_from_camera[:3, :3]]
+    directions = mi.Vector3f(*[sum(rotation[r][c] * camera_directions[c] for c in range(3)) for r in range(3)])
+    origin = mi.Point3f(*[dr.opaque(mi.Float, float(v)) for v in world_from_camera[:3, 3]])
     rays = mi.Ray3f(origin if start is None else origin + directions * device_arrays.floats(start), directions)
-    hit = scene.ray_intersect_preliminary(rays)
+    hit = scene.ray_intersect_preliminary(rays, coherent=True)  # camera rays: Embree's packet traversal, 3-4x faster
     si = hit.compute_surface_interaction(rays)
     found = si.is_valid()
-    depth = dr.select(found, dr.dot(si.p - origin, mi.Vector3f(*forward)), np.inf)
+    depth = dr.select(found, dr.dot(si.p - origin, mi.Vector3f(*[row[2] for row in rotation])), np.inf)
     normal = dr.select(dr.dot(si.sh_frame.n, directions) > 0, -si.sh_frame.n, si.sh_frame.n)
     reflectance = mi.Vector3f(si.bsdf().eval_diffuse_reflectance(si))
     indirect = dr.zeros(mi.Vector3f, dr.width(directions))
@@ -132,4 +134,5 @@ def client_gbuffer(world_from_camera: np.ndarray, camera_directions: np.ndarray,
         return device_arrays.host(value, np.float32).reshape(h, w, *(() if dr.depth_v(value) == 1 else (3,)))
 
     return ClientGBuffer(image(depth), np.asarray(virtual).reshape(h, w), np.asarray(index).reshape(h, w),
-                         image(indirect), {"position": mi.Vector3f(si.p), "normal": normal, "reflectance": reflectance})
+                         image(indirect), {"position": mi.Vector3f(si.p), "normal": normal, "reflectance": reflectance,
+                                           "indirect": indirect, "object": index})

@@ -83,6 +83,7 @@ class ClientRenderer:
         self._objects_scene = virtual_scene(self.objects)
         self._object_shapes = list(self._objects_scene.shapes())  # in object order
         _, self._directions, _ = camera_rays(camera, np.eye(4), pixel_grid(camera.width, camera.height))
+        self._device_directions = device_arrays.vectors(self._directions)
         room = box_corners(np.asarray(scene.room_min), np.asarray(scene.room_max))
         self.maps = ShadowMaps(self.world.mitsuba_scene("real"), self._objects_scene,
                                np.stack([o.box_corners() for o in self.objects]), room, settings.shadow_resolution)
@@ -114,7 +115,7 @@ class ClientRenderer:
             raise ValueError(f"the light model has SH for {len(model.sh)} objects, the scene has {len(self.objects)}")
         background = self.background(world_from_camera)
         with self.timer.step("gbuffer"):
-            gbuffer = client_gbuffer(world_from_camera, self._directions, (self.camera.height, self.camera.width),
+            gbuffer = client_gbuffer(world_from_camera, self._device_directions, (self.camera.height, self.camera.width),
                                      self._scene, self._virtual_shapes, self.objects, model.sh)
         with self.timer.step("shadow_maps"):
             self.maps.update(model.positions, self.settings.slices_per_frame)
@@ -149,7 +150,7 @@ class ClientRenderer:
                world_from_camera: np.ndarray, glass: list[int]) -> np.ndarray:
         """Eq. 5.12 on the pixels of glass objects; their thickness from a second ray cast that
         starts just behind the front surface."""
-        back = client_gbuffer(world_from_camera, self._directions, gbuffer.depth.shape, self._objects_scene,
+        back = client_gbuffer(world_from_camera, self._device_directions, gbuffer.depth.shape, self._objects_scene,
                               self._object_shapes, self.objects, model.sh, self._behind(gbuffer.depth))
         thickness = np.where(np.isfinite(back.depth), back.depth - gbuffer.depth, 0.0) / self._directions[:, 2].reshape(
             gbuffer.depth.shape)
@@ -166,7 +167,7 @@ class ClientRenderer:
         shape = gbuffer.depth.shape
         layers, start = [], np.zeros(gbuffer.depth.size)
         for _ in range(self.settings.layers):
-            layer = client_gbuffer(world_from_camera, self._directions, shape, self._objects_scene,
+            layer = client_gbuffer(world_from_camera, self._device_directions, shape, self._objects_scene,
                                    self._object_shapes, self.objects, model.sh, start)
             layer.depth = np.where(layer.depth < gbuffer.depth, layer.depth, np.inf).astype(np.float32)
             if not np.isfinite(layer.depth).any():

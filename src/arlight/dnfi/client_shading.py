@@ -16,6 +16,7 @@ visibility test (thesis figure 6.10b).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,23 +53,21 @@ def material_table(materials: list[ObjectMaterial]) -> np.ndarray:
     return table
 
 
+LIGHT_CONSTANTS = 22  # per light: projection (12), position (3), normal (3), intensity (3), area (1)
+
+
 @dataclass
 class _LightConstants:
-    """What the shading kernel reads of the light model, the lists and the shadow maps.
-
-    Each light's constants are opaque device scalars, read once per packet of lanes (the kernel
-    is unrolled over the lights); a tile's list is a bit mask (tiles, words) of 32 lights a
-    word, and the tiled light lists' depth ranges are dense (tiles, M) tables."""
+    """What the shading kernel reads of the light model, the lists and the shadow maps (device
+    arrays): ``table`` (M, LIGHT_CONSTANTS) flat, see :func:`light_table`; a tile's list as a
+    bit mask ``masks`` (tiles, words) of 32 lights a word; the tiled light lists' depth ranges
+    as dense (tiles, M) tables (None for strategies without them)."""
 
     count: int
-    projection: list  # per light: 12 scalars (see shadow_maps.projection_table)
-    position: list  # per light: 3 scalars
-    normal: list
-    intensity: list
-    area: list  # per light: 1 scalar
-    masks: object  # (tiles, words) uint32, flat
+    table: object
+    masks: object
     words: int
-    z_start: object | None  # (tiles, M) float32, flat; None without depth ranges
+    z_start: object | None
     z_end: object | None
     real_maps: object
     virtual_maps: object
@@ -77,12 +76,6 @@ class _LightConstants:
 
     @classmethod
     def upload(cls, model: LightModel, maps: ShadowMaps, lists: LightLists) -> "_LightConstants":
-        mi = mitsuba()
-        import drjit as dr
-
-        def scalars(values: np.ndarray) -> list:
-            return [[dr.opaque(mi.Float, float(v)) for v in row] for row in np.asarray(values, np.float32)]
-
         count, tiles = model.count, len(lists.offsets) - 1
         words = -(-count // 32)
         tile_of_entry = np.repeat(np.arange(tiles), np.diff(lists.offsets))
@@ -98,10 +91,15 @@ class _LightConstants:
             dense_end[tile_of_entry, lists.lights] = lists.z_end
             z_start, z_end = device_arrays.floats(dense_start.ravel()), device_arrays.floats(dense_end.ravel())
         real_maps, virtual_maps = maps.device_maps()
-        return cls(count, scalars(maps.projection_table()), scalars(model.positions), scalars(model.normals),
-                   scalars(model.intensity), scalars(np.asarray(model.area)[:, None]),
-                   device_arrays.uints(masks.ravel()), words, z_start, z_end, real_maps, virtual_maps,
-                   maps.resolution, float(maps.bias))
+        return cls(count, device_arrays.floats(light_table(model, maps).ravel()), device_arrays.uints(masks.ravel()),
+                   words, z_start, z_end, real_maps, virtual_maps, maps.resolution, float(maps.bias))
+
+
+def light_table(model: LightModel, maps: ShadowMaps) -> np.ndarray:
+    """(M, LIGHT_CONSTANTS) float32: each VAL's shadow-map projection (see
+    :func:`shadow_maps.projection_table`), position, normal, intensity and area."""
+    return np.concatenate([maps.projection_table(), model.positions, model.normals, model.intensity,
+                           np.asarray(model.area).reshape(-1, 1)], axis=1).astype(np.float32)
 
 
 def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, maps: ShadowMaps, grid: TileGrid,
@@ -115,51 +113,80 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
 
     Only pixels with a surface and a non-empty list run a kernel (culling's whole gain): one for
     the virtual pixels, one for the real ones."""
-    h, w = gbuffer.depth.shape
-    virtual = gbuffer.virtual.ravel()
-    base = np.where(virtual[:, None], gbuffer.indirect.reshape(-1, 3), background.reshape(-1, 3))
-    if model.count == 0 or lists.entries == 0:
-        return ShadedFrame(base.reshape(h, w, 3).astype(np.float32), 0, 0)
-    tile = grid.tile_of_pixels(h, w).ravel()
-    listed = np.diff(lists.offsets)[tile]
-    lit = np.isfinite(gbuffer.depth).ravel() & (listed > 0)
-    lights = _LightConstants.upload(model, maps, lists)
-    radiance = device_arrays.vectors(base)
-    tests = 0
-    for on_object in (True, False):
-        pixels = np.flatnonzero(lit & (virtual == on_object))
-        if len(pixels):
-            tests += _shade_pixels(radiance, gbuffer, pixels, tile[pixels], lights, on_object, materials or [], eye,
-                                   shadow_strength)
-    return ShadedFrame(device_arrays.host(radiance, np.float32).reshape(h, w, 3), int(listed[lit].sum()), tests)
-
-
-def _shade_pixels(radiance, gbuffer: ClientGBuffer, pixels: np.ndarray, tiles: np.ndarray, lights: _LightConstants,
-                  on_object: bool, materials: list[ObjectMaterial], eye: np.ndarray | None,
-                  shadow_strength: float) -> int:
-    """Add the VALs' differential light at ``pixels`` (N,) (row-major indices; all virtual or
-    all real as ``on_object`` says) in ``tiles`` (N,) to the image ``radiance`` (a device
-    3-vector, one lane per pixel); returns the shadow-map lookups made.
-
-    One kernel, unrolled over the lights. A packet of lanes whose tiles do not list a light
-    skips it. A pair first projects the pixel into the light's frustum and reads its virtual
-    shadow map (the cheap part); a real pixel goes on only where a virtual object shadows it."""
     mi = mitsuba()
     import drjit as dr
 
     h, w = gbuffer.depth.shape
-    lanes = device_arrays.uints(pixels)
-    tile = device_arrays.uints(tiles)
-    x, n, rho = [mi.Vector3f(*[dr.gather(mi.Float, component, lanes) for component in gbuffer.surfaces[name]])
+    depth = device_arrays.floats(gbuffer.depth.ravel())  # from the host: a layer's depth may be cut there
+    virtual = device_arrays.floats(gbuffer.virtual.ravel().astype(np.float32)) > 0.5
+    radiance = dr.select(virtual, gbuffer.surfaces["indirect"], device_arrays.vectors(background.reshape(-1, 3)))
+    if model.count == 0 or lists.entries == 0:
+        return ShadedFrame(device_arrays.host(radiance, np.float32).reshape(h, w, 3), 0, 0)
+    lane, layout = dr.arange(mi.UInt32, h * w), (w, grid.tile, grid.columns)
+    listed = dr.gather(mi.UInt32, device_arrays.uints(np.diff(lists.offsets)), _tile_of(lane, *layout))
+    lit = dr.isfinite(depth) & (listed > 0)
+    lights = _LightConstants.upload(model, maps, lists)
+    material_data = device_arrays.floats(material_table(materials).ravel()) if materials else None
+    camera = mi.Point3f(*[dr.opaque(mi.Float, float(v)) for v in (np.zeros(3) if eye is None else eye)])
+    dr.eval(radiance)
+    tests = 0
+    for on_object in (True, False):
+        lanes = dr.compress(lit & (virtual if on_object else ~virtual))
+        if dr.width(lanes) == 0:
+            continue
+        material = (material_data, camera) if on_object and materials else None
+        total, lookups = _frozen_light_pass()(lanes, depth, gbuffer.surfaces, lights, material, on_object,
+                                               float(shadow_strength), layout)
+        dr.scatter_add(radiance, total, lanes)
+        tests += int(dr.sum(mi.UInt64(lookups))[0])
+    evaluated = int(dr.sum(dr.select(lit, mi.UInt64(listed), 0))[0])
+    return ShadedFrame(device_arrays.host(radiance, np.float32).reshape(h, w, 3), evaluated, tests)
+
+
+def _tile_of(lane, width: int, tile: int, columns: int):
+    """The tile (row-major) of the pixels at row-major indices ``lane`` (device UInt32) of an
+    image ``width`` pixels wide in tiles of ``tile`` pixels, ``columns`` to a row."""
+    return (lane // width // tile) * columns + (lane % width) // tile
+
+
+@functools.cache
+def _frozen_light_pass():
+    """:func:`_light_pass`, frozen (made on first use: the Dr.Jit variant is set by then)."""
+    import drjit as dr
+
+    return dr.freeze(_light_pass)
+
+
+def _light_pass(lanes, depth, surfaces: dict, lights: _LightConstants, material, on_object: bool,
+                shadow_strength: float, layout: tuple[int, int, int]):
+    """The VALs' differential light at the pixels ``lanes`` (N,) (row-major indices; all
+    virtual or all real as ``on_object`` says), from the G-buffer's ``depth`` and ``surfaces``;
+    ``material``: the material table and the camera position for virtual pixels (None: all
+    Lambert); layout: image width, tile size and tiles per row. Returns the radiance to add
+    (device 3-vector) and the shadow-map lookups made per lane.
+
+    Unrolled over the lights, whose constants are read once per packet of lanes (opaque
+    scalars). A packet whose tiles do not list a light skips it. A pair first projects the
+    pixel into the light's frustum and reads its virtual shadow map (the cheap part); a real
+    pixel goes on only where a virtual object shadows it. Frozen (``dr.freeze``): after the
+    first frame of a configuration, the kernel launches without being traced again."""
+    mi = mitsuba()
+    import drjit as dr
+
+    tile = _tile_of(lanes, *layout)
+    z = dr.gather(mi.Float, depth, lanes)
+    x, n, rho = [mi.Vector3f(*[dr.gather(mi.Float, component, lanes) for component in surfaces[name]])
                  for name in ("position", "normal", "reflectance")]
-    z = device_arrays.floats(np.take(gbuffer.depth.ravel(), pixels))
-    reflectance = _material_reflectance(gbuffer, pixels, x, n, rho, materials, eye) if on_object else (
-        lambda wi: rho)
+    reflectance = (lambda wi: rho) if material is None else _material_reflectance(
+        material[0], dr.maximum(dr.gather(mi.Int32, surfaces["object"], lanes), 0), material[1], x, n, rho)
+    constants = [dr.gather(mi.Float, lights.table, mi.UInt32(k)) for k in range(lights.count * LIGHT_CONSTANTS)]
+    dr.eval(constants)  # width 1: kernel inputs the big kernel reads as scalars
     masks = [dr.gather(mi.UInt32, lights.masks, tile * lights.words + k) for k in range(lights.words)]
     bias, resolution = 1.0 + lights.bias, lights.resolution
 
     def light_j(j: int, total, tests):
-        row, position, normal = lights.projection[j], lights.position[j], lights.normal[j]
+        c = constants[j * LIGHT_CONSTANTS:(j + 1) * LIGHT_CONSTANTS]
+        row, position, normal, intensity, area = c[0:12], c[12:15], c[15:18], c[18:21], c[21]
         in_range = mi.Bool(True)
         if lights.z_start is not None:
             in_range = ((z >= dr.gather(mi.Float, lights.z_start, tile * lights.count + j))
@@ -179,8 +206,7 @@ def _shade_pixels(radiance, gbuffer: ClientGBuffer, pixels: np.ndarray, tiles: n
             wi = d * dr.rsqrt(dr.maximum(r2, 1e-12))
             cos_i, cos_j = dr.dot(n, wi), -dr.dot(mi.Vector3f(*normal), wi)
             facing = in_range & (cos_i > 0) & (cos_j > 0)
-            light = reflectance(wi) * mi.Vector3f(*lights.intensity[j]) * (
-                cos_i * cos_j / (dr.pi * r2 + lights.area[j][0]))
+            light = reflectance(wi) * mi.Vector3f(*intensity) * (cos_i * cos_j / (dr.pi * r2 + area))
             lookup = facing & inside
             lit_real = ~lookup | (lz <= dr.gather(mi.Float, lights.real_maps, texel, lookup) * bias)
             factor = dr.select(lit_real & ~shadowed, 1.0, 0.0) if on_object else dr.select(
@@ -192,32 +218,25 @@ def _shade_pixels(radiance, gbuffer: ClientGBuffer, pixels: np.ndarray, tiles: n
             return contribution(total, tests)
         return dr.if_stmt((total, tests), shadowed, contribution, lambda total, tests: (total, tests))
 
-    total, tests = dr.zeros(mi.Vector3f, len(pixels)), dr.zeros(mi.UInt32, len(pixels))
+    total, tests = dr.zeros(mi.Vector3f, dr.width(z)), dr.zeros(mi.UInt32, dr.width(z))
     for j in range(lights.count):
         listed = (masks[j // 32] & mi.UInt32(1 << (j % 32))) != 0
         total, tests = dr.if_stmt((total, tests), listed, lambda total, tests, j=j: light_j(j, total, tests),
                                   lambda total, tests: (total, tests))
-    dr.scatter_add(radiance, total, lanes)
-    return int(dr.sum(mi.UInt64(tests))[0])
+    return total, tests
 
 
-def _material_reflectance(gbuffer: ClientGBuffer, pixels: np.ndarray, x, n, rho, materials: list[ObjectMaterial],
-                          eye: np.ndarray | None):
-    """pi f(wi, wo) at virtual ``pixels`` as a function of wi: Lambert's rho, plus the
-    Blinn-Phong lobe, or the metal's F D, or glass's lobe, by each pixel's object material
-    (Lambert for all without materials)."""
+def _material_reflectance(table, object_index, eye, x, n, rho):
+    """pi f(wi, wo) at virtual pixels as a function of wi, by each lane's object material (rows
+    of the flat material ``table``, see :func:`material_table`): Lambert's rho, plus the
+    Blinn-Phong lobe, or the metal's F D, or glass's lobe; ``eye`` is the camera position."""
     mi = mitsuba()
     import drjit as dr
 
-    if not materials:
-        return lambda wi: rho
-    table = device_arrays.floats(material_table(materials).ravel())
-    object_index = device_arrays.uints(np.maximum(np.take(gbuffer.object.ravel(), pixels), 0))
     m = [dr.gather(mi.Float, table, object_index * 12 + c) for c in range(12)]
     kind, specular, exponent = m[0], m[4], m[5]
     eta, extinction = mi.Vector3f(m[6], m[7], m[8]), mi.Vector3f(m[9], m[10], m[11])
-    camera = [float(v) for v in (np.zeros(3) if eye is None else eye)]
-    wo = dr.normalize(mi.Vector3f(camera[0] - x.x, camera[1] - x.y, camera[2] - x.z))
+    wo = dr.normalize(eye - x)
 
     def reflectance(wi):
         h = dr.normalize(wi + wo)

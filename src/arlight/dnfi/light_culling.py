@@ -61,12 +61,6 @@ class TileGrid:
         z_max = np.where(finite, blocks, -np.inf).max(axis=(1, 3))
         return cls(tile, columns, rows, z_min, z_max)
 
-    def tile_of_pixels(self, height: int, width: int) -> np.ndarray:
-        """Tile index (row-major) of every pixel: (H, W) int64."""
-        rows = np.arange(height) // self.tile
-        columns = np.arange(width) // self.tile
-        return rows[:, None] * self.columns + columns[None, :]
-
     def corner_rays(self, camera: PinholeCamera) -> np.ndarray:
         """Camera-space directions with z = 1 through each tile's 4 corners: (tiles, 4, 3)."""
         r, c = np.meshgrid(np.arange(self.rows), np.arange(self.columns), indexing="ij")

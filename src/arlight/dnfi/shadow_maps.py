@@ -129,7 +129,8 @@ def render_depths(frusta: list[LightFrustum], scene, resolution: int, clamp_near
     lengths = np.linalg.norm(directions, axis=1)
     unit = directions / lengths[:, None]
     origins = np.repeat(np.stack([f.world_from_light[:3, 3] for f in frusta]), len(grid), axis=0) + start * unit
-    hit = scene.ray_intersect_preliminary(mi.Ray3f(device_arrays.points(origins), device_arrays.vectors(unit)))
+    rays = mi.Ray3f(device_arrays.points(origins), device_arrays.vectors(unit))
+    hit = scene.ray_intersect_preliminary(rays, coherent=True)  # texel rays from a light: packet traversal
     valid = hit.is_valid()
     dr.eval(hit.t, valid)  # together: read one by one, each would trace the rays again
     depth = np.where(np.asarray(valid), (device_arrays.host(hit.t) + start) / lengths, np.inf).reshape(len(frusta), -1)

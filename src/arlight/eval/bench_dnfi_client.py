@@ -3,8 +3,9 @@ Cornell room (the camera approaches the Bunny from 11 % of the screen to all of 
 culling strategy, at 960x540 with 32 VALs from the server on the simulated rig.
 
 Per frame and strategy: ``coverage``, ``active_light_fraction`` (pixel-light pairs the lists
-hand to the pixels, over pixels x lights), ``visibility_tests`` (pairs facing each other, each
-two shadow-map lookups), ``frame_ms`` (G-buffer + shadow maps + culling + shading) and
+hand to the pixels, over pixels x lights), ``visibility_tests`` (shadow-map lookups: one of
+the virtual map for each pair inside the light's frustum, one of the real map for each pair
+that goes on), ``frame_ms`` (G-buffer + shadow maps + culling + shading) and
 ``light_ms`` (culling + shading, the part the strategies change). Times are medians of
 ``repeats`` runs; the G-buffer and shadow maps are shared by the strategies of a frame. The
 light model is static, so after the first frames no shadow map is stale;
@@ -100,7 +101,8 @@ def run(out: Path, frames: int = 8, resolution: tuple[int, int] = (960, 540), li
     renderer.maps.update(model.positions, None)
     for pose in poses:
         renderer.timer = StepTimer()
-        gbuffer, background = renderer.prepare(model, pose)
+        for _ in range(repeats):
+            gbuffer, background = renderer.prepare(model, pose)
         shared = renderer.timer.medians_ms()
         for strategy in STRATEGIES:
             times = []

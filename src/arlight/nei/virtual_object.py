@@ -58,7 +58,8 @@ class VirtualObject:
 
         pixels = pixel_grid(camera.width, camera.height) + np.asarray(jitter, np.float64)
         origins, directions, valid = camera_rays(camera, world_from_camera, pixels)
-        si = self._scene.ray_intersect(mi.Ray3f(device_arrays.points(origins), device_arrays.vectors(directions)))
+        rays = mi.Ray3f(device_arrays.points(origins), device_arrays.vectors(directions))
+        si = self._scene.ray_intersect(rays, mi.RayFlags.All, coherent=True)  # camera rays: packet traversal
         found = si.is_valid()
         dr.eval(found, si.p, si.sh_frame.n)  # together: read one by one, each would trace the rays again
         hit = np.asarray(found) & valid

@@ -231,7 +231,7 @@ class RealityRenderer:
 
         scene = self.mitsuba_scene(content, overrides)
         origins, directions, valid = camera_rays(camera, world_from_camera, pixel_grid(camera.width, camera.height))
-        si = scene.ray_intersect(_mi_rays(mi, origins, directions))
+        si = scene.ray_intersect(_mi_rays(mi, origins, directions), mi.RayFlags.All, coherent=True)
         bsdf = si.bsdf()
         found, reflectance = si.is_valid(), bsdf.eval_diffuse_reflectance(si)
         has_gloss = mi.has_flag(bsdf.flags(), mi.BSDFFlags.Glossy)
