@@ -126,7 +126,8 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
     listed = dr.gather(mi.UInt32, device_arrays.uints(np.diff(lists.offsets)), _tile_of(lane, *layout))
     lit = dr.isfinite(depth) & (listed > 0)
     lights = _LightConstants.upload(model, maps, lists)
-    material_data = device_arrays.floats(material_table(materials).ravel()) if materials else None
+    glossy = materials is not None and any(m.kind != "lambert" for m in materials)
+    material_data = device_arrays.floats(material_table(materials).ravel()) if glossy else None
     camera = mi.Point3f(*[dr.opaque(mi.Float, float(v)) for v in (np.zeros(3) if eye is None else eye)])
     dr.eval(radiance)
     tests = 0
@@ -134,7 +135,7 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
         lanes = dr.compress(lit & (virtual if on_object else ~virtual))
         if dr.width(lanes) == 0:
             continue
-        material = (material_data, camera) if on_object and materials else None
+        material = (material_data, camera) if on_object and glossy else None
         total, lookups = _frozen_light_pass()(lanes, depth, gbuffer.surfaces, lights, material, on_object,
                                                float(shadow_strength), layout)
         dr.scatter_add(radiance, total, lanes)
@@ -191,32 +192,53 @@ def _light_pass(lanes, depth, surfaces: dict, lights: _LightConstants, material,
         if lights.z_start is not None:
             in_range = ((z >= dr.gather(mi.Float, lights.z_start, tile * lights.count + j))
                         & (z <= dr.gather(mi.Float, lights.z_end, tile * lights.count + j)))
-        lx, ly, lz = [row[4 * r] * x.x + row[4 * r + 1] * x.y + row[4 * r + 2] * x.z + row[4 * r + 3]
-                      for r in range(3)]
-        inside = in_range & (lz > 1e-9) & (dr.abs(lx) <= lz) & (dr.abs(ly) <= lz)
-        safe = dr.maximum(lz, 1e-9)
-        column = dr.clip(mi.UInt32(dr.floor((lx / safe + 1.0) * 0.5 * resolution)), 0, resolution - 1)
-        line = dr.clip(mi.UInt32(dr.floor((ly / safe + 1.0) * 0.5 * resolution)), 0, resolution - 1)
-        texel = (j * resolution + line) * resolution + column
-        shadowed = inside & (lz > dr.gather(mi.Float, lights.virtual_maps, texel, inside) * bias)
 
-        def contribution(total, tests):
+        def projection():
+            """The pixel inside the light's frustum, its depth there, its texel, and whether the
+            virtual map shadows it."""
+            lx, ly, lz = [row[4 * r] * x.x + row[4 * r + 1] * x.y + row[4 * r + 2] * x.z + row[4 * r + 3]
+                          for r in range(3)]
+            inside = in_range & (lz > 1e-9) & (dr.abs(lx) <= lz) & (dr.abs(ly) <= lz)
+            safe = dr.maximum(lz, 1e-9)
+            column = dr.clip(mi.UInt32(dr.floor((lx / safe + 1.0) * 0.5 * resolution)), 0, resolution - 1)
+            line = dr.clip(mi.UInt32(dr.floor((ly / safe + 1.0) * 0.5 * resolution)), 0, resolution - 1)
+            texel = (j * resolution + line) * resolution + column
+            return inside, lz, texel, inside & (lz > dr.gather(mi.Float, lights.virtual_maps, texel, inside) * bias)
+
+        def geometry():
+            """Direction to the VAL, both cosines, and whether they face each other."""
             d = mi.Vector3f(*position) - x
             r2 = dr.squared_norm(d)
             wi = d * dr.rsqrt(dr.maximum(r2, 1e-12))
             cos_i, cos_j = dr.dot(n, wi), -dr.dot(mi.Vector3f(*normal), wi)
-            facing = in_range & (cos_i > 0) & (cos_j > 0)
-            light = reflectance(wi) * mi.Vector3f(*intensity) * (cos_i * cos_j / (dr.pi * r2 + area))
-            lookup = facing & inside
-            lit_real = ~lookup | (lz <= dr.gather(mi.Float, lights.real_maps, texel, lookup) * bias)
-            factor = dr.select(lit_real & ~shadowed, 1.0, 0.0) if on_object else dr.select(
-                lit_real, -shadow_strength, 0.0)
-            return total + dr.select(facing, light * factor, 0.0), tests + mi.UInt32(lookup)
+            return wi, cos_i * cos_j / (dr.pi * r2 + area), in_range & (cos_i > 0) & (cos_j > 0)
 
-        tests = tests + mi.UInt32(inside)
-        if on_object:
-            return contribution(total, tests)
-        return dr.if_stmt((total, tests), shadowed, contribution, lambda total, tests: (total, tests))
+        def real_visible(inside, lz, texel):
+            return ~inside | (lz <= dr.gather(mi.Float, lights.real_maps, texel, inside) * bias)
+
+        def keep(total, tests):
+            return total, tests
+
+        if on_object:  # lit by every VAL it faces: the facing test first, then the maps
+            wi, falloff, facing = geometry()
+
+            def lit(total, tests):
+                inside, lz, texel, shadowed = projection()
+                visible = real_visible(inside, lz, texel) & ~shadowed
+                light = reflectance(wi) * mi.Vector3f(*intensity) * falloff
+                return total + dr.select(visible, light, 0.0), tests + 2 * mi.UInt32(inside)
+
+            return dr.if_stmt((total, tests), facing, lit, keep)
+        inside, lz, texel, shadowed = projection()  # changed only where a virtual object shadows it
+
+        def darkened(total, tests):
+            wi, falloff, facing = geometry()
+            lookup = facing & inside
+            light = rho * mi.Vector3f(*intensity) * falloff
+            return (total + dr.select(lookup & real_visible(lookup, lz, texel), -shadow_strength * light, 0.0),
+                    tests + mi.UInt32(lookup))
+
+        return dr.if_stmt((total, tests + mi.UInt32(inside)), shadowed, darkened, keep)
 
     total, tests = dr.zeros(mi.Vector3f, dr.width(z)), dr.zeros(mi.UInt32, dr.width(z))
     for j in range(lights.count):
