@@ -111,6 +111,55 @@ def test_tracing_from_the_centre_is_environment_mapping(room):
     assert np.mean(np.all(traced == mapped, axis=1)) > 0.99
 
 
+def room_with_table(table_height: float = 1.0, half_side: float = 0.5, step: float = 0.02):
+    """The box room with a horizontal table top (a square of side 2 ``half_side`` at
+    ``table_height``, sampled every ``step`` metres) in its middle, and a distance impostor 15 cm
+    above the table's centre, where an object on it would stand."""
+    cloud = box_room(step)
+    centre = np.array([2.0, table_height + 0.15, 2.5])
+    u, v = np.meshgrid(np.arange(-half_side, half_side, step) + step / 2, np.arange(-half_side, half_side, step) + step / 2)
+    top = np.column_stack([centre[0] + u.ravel(), np.full(u.size, table_height), centre[2] + v.ravel()])
+    cloud = PointCloud(np.concatenate([cloud.positions, top.astype(np.float32)]),
+                       np.concatenate([cloud.normals, np.tile([0.0, 1.0, 0.0], (len(top), 1)).astype(np.float32)]),
+                       np.concatenate([cloud.radiance, np.full((len(top), 3), 0.5, np.float32)]),
+                       np.ones(len(cloud.positions) + len(top), np.float32))
+    return DistanceImpostor.build(HashGrid.from_cloud(cloud, cell_size=step), centre, 256), centre
+
+
+def test_a_near_surface_hides_what_lies_behind_it_in_the_impostor():
+    """Seen from 15 cm above it, the table's samples (2 cm apart) land up to 17 texels apart; each
+    covers its cell, so towards the table the impostor stores the table, not the floor (1.15 m
+    below) that showed between single-texel samples in 61 % of these directions. A few
+    directions along the cube's seams, where a face's hole filling reads only its own samples,
+    may still miss it."""
+    impostor, centre = room_with_table()
+    rng = np.random.default_rng(4)
+    # directions from the centre that meet the table top
+    points = np.column_stack([centre[0] + rng.uniform(-0.45, 0.45, 500), np.full(500, 1.0),
+                              centre[2] + rng.uniform(-0.45, 0.45, 500)])
+    directions = points - centre
+    expected = np.linalg.norm(directions, axis=1)
+    stored = np.asarray(impostor.distance_towards(device_arrays.vectors(directions)))
+    close = np.abs(stored - expected) <= 0.05 * expected + 0.01
+    assert close.mean() > 0.9
+    assert np.median(np.abs(stored - expected) / expected) < 0.02
+
+
+def test_environment_mapping_hides_the_object_from_points_its_centre_does_not_see():
+    """EM's occlusion test: a floor point under the table gets a real surface at its origin
+    (distance 0, the object hidden); a point near the wall, which the centre sees over the
+    table's edge, gets the stored distance in the ray's direction."""
+    mi = mitsuba()
+    impostor, centre = room_with_table()
+    origins = np.array([[2.0, 0.0, 2.5], [2.0, 1.0, 4.9]])
+    up = np.array([[0.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
+    result = EnvironmentMapQuery(impostor).query(device_arrays.points(origins), device_arrays.vectors(up),
+                                                 mi.Float(0.0))
+    distance = np.asarray(result.distance)
+    assert distance[0] == 0.0
+    assert distance[1] == pytest.approx(ROOM[1] - centre[1], rel=0.02)
+
+
 def sphere_mesh(radius: float, subdivisions: int = 3) -> TriangleMesh:
     return TriangleMesh.from_trimesh(trimesh.creation.icosphere(subdivisions, radius))
 
@@ -159,6 +208,30 @@ def test_convex_object_in_a_white_furnace_reflects_its_albedo():
         radiance = shade_object(obj, hits, EnvironmentMapQuery(impostor), 64, self_shadow)
         # a convex object never shadows itself: any darkening is self-intersection acne
         np.testing.assert_allclose(radiance.mean(axis=0), [0.6, 0.5, 0.4], rtol=0.05)
+
+
+def test_a_march_reports_the_surface_it_touches():
+    """Rays marched at a sphere of one albedo touch it within a voxel of its surface, with its
+    outward normal and its albedo (the occupancy-weighted albedo over the occupancy, both read
+    alike: reading the albedo of the nearest voxel over the trilinear occupancy made it up to
+    twice the material's)."""
+    mi = mitsuba()
+    albedo, radius = np.array([0.6, 0.5, 0.4]), 0.2
+    obj = VirtualObject(sphere_mesh(radius), (0, 0, 0), material=ObjectMaterial("lambert", tuple(albedo)),
+                        volume_resolution=(32, 32, 32))
+    rng = np.random.default_rng(2)
+    directions = rng.normal(size=(4096, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    targets = obj.centre + rng.uniform(-0.5, 0.5, (4096, 3)) * radius
+    origins = targets - directions
+    hit = obj.volume.march(device_arrays.points(origins), device_arrays.vectors(directions), mi.Float(0.0))
+    touched = np.asarray(hit.transmittance) < 0.5
+    position, normal = device_arrays.host(hit.position)[touched], device_arrays.host(hit.normal)[touched]
+    assert touched.mean() > 0.9
+    np.testing.assert_allclose(device_arrays.host(hit.albedo)[touched], np.tile(albedo, (touched.sum(), 1)), rtol=1e-3)
+    outward = (position - obj.centre) / np.linalg.norm(position - obj.centre, axis=1, keepdims=True)
+    assert np.abs(np.linalg.norm(position - obj.centre, axis=1) - radius).max() < 2 * obj.volume.voxel
+    assert np.median(np.sum(normal * outward, axis=1)) > 0.95
 
 
 def black_sphere_over_floor(height: float, radius: float):

@@ -19,6 +19,18 @@ def project_to_pixels(camera: PinholeCamera, world_from_camera: np.ndarray, poin
     mi = mitsuba()
     import drjit as dr
 
+    column, row, z, front = project_to_columns_rows(camera, world_from_camera, points)
+    inside = front & (column >= 0) & (column < camera.width) & (row >= 0) & (row < camera.height)
+    index = mi.UInt32(dr.select(inside, row * camera.width + column, 0))
+    return index, z, inside
+
+
+def project_to_columns_rows(camera: PinholeCamera, world_from_camera: np.ndarray, points):
+    """World points (mi.Point3f) -> (column mi.Int32, row mi.Int32, camera z mi.Float, in front
+    mi.Bool): the pixel each rounds to, inside the image or not."""
+    mi = mitsuba()
+    import drjit as dr
+
     # opaque scalars: literals would be compiled into the kernel, recompiling it for every new pose
     m = [[dr.opaque(mi.Float, v) for v in row] for row in invert(world_from_camera).tolist()]
     x = m[0][0] * points.x + m[0][1] * points.y + m[0][2] * points.z + m[0][3]
@@ -36,6 +48,4 @@ def project_to_pixels(camera: PinholeCamera, world_from_camera: np.ndarray, poin
     fx, fy, cx, cy = float(camera.fx), float(camera.fy), float(camera.cx), float(camera.cy)
     column = mi.Int32(dr.floor(fx * xn + cx + 0.5))
     row = mi.Int32(dr.floor(fy * yn + cy + 0.5))
-    inside = front & (column >= 0) & (column < camera.width) & (row >= 0) & (row < camera.height)
-    index = mi.UInt32(dr.select(inside, row * camera.width + column, 0))
-    return index, z, inside
+    return column, row, z, front

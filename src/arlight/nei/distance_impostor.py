@@ -76,7 +76,7 @@ class DistanceImpostor:
         distance = np.zeros((6, resolution, resolution), np.float32)
         coverage = np.zeros((6, resolution, resolution), bool)
         for face in range(6):
-            raw = splat(camera, face_pose(face, centre), grid)
+            raw = splat(camera, face_pose(face, centre), grid, footprints=True)
             coverage[face] = raw.coverage
             if raw.coverage.any():
                 filled = raw.filled()

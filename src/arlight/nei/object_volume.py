@@ -207,7 +207,7 @@ class ObjectVolume:
             step = dr.maximum(0.5 * diameter, 0.75 * voxel)
             # the surface is the one at the first step with any occupancy, until it passes 1/2
             touching = (hit_t == np.inf) & (tau > 0)
-            r, g, b, nx, ny, nz = pyramid.sample(p, level, channels=range(1, 7), active=touching)
+            r, g, b, nx, ny, nz = pyramid.sample(p, level, channels=range(1, 7), active=touching, trilinear=True)
             touch_t = dr.select(touching, t, touch_t)
             albedo = dr.select(touching, mi.Color3f(r, g, b) / dr.maximum(tau, 1e-6), albedo)
             normal = dr.select(touching, mi.Vector3f(nx, ny, nz), normal)

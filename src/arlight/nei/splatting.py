@@ -4,6 +4,12 @@ point cloud, the reference image of the next frame's colour compensation (thesis
 Each sample lands on one pixel; a scatter-min keeps the nearest depth per pixel and the samples
 within ``depth_tolerance`` of it are averaged (a soft z-buffer); push-pull then fills the holes.
 Runs as Dr.Jit kernels over the hash grid's device arrays.
+
+With footprints, each sample also writes its depth into the square of pixels its grid cell
+covers (visibility splatting), so that a near surface whose samples land pixels apart still
+hides what lies behind it: from the centre of a distance impostor 15 cm above a table, a
+table sampled every centimetre lands 8 pixels apart, and without footprints the floor showed
+through between its samples.
 """
 
 from __future__ import annotations
@@ -15,7 +21,7 @@ import numpy as np
 
 from arlight.core.backend import mitsuba
 from arlight.core.cameras import PinholeCamera
-from arlight.nei.device_projection import project_to_pixels
+from arlight.nei.device_projection import project_to_columns_rows, project_to_pixels
 from arlight.nei.hash_grid import HashGrid
 from arlight.nei.push_pull import push_pull
 
@@ -42,11 +48,18 @@ class SplatBuffer:
         return SplatBuffer(values[..., 0], normal, values[..., 4:7], near)
 
 
+MAX_FOOTPRINT = 8  # pixels: the largest half-width of a sample's square footprint
+FOOTPRINT_DEPTH = 2.0  # cells: a footprint hides only samples this far behind its sample
+
+
 def splat(camera: PinholeCamera, world_from_camera: np.ndarray, grid: HashGrid,
-          depth_tolerance: float = 0.02) -> SplatBuffer:
+          depth_tolerance: float = 0.02, footprints: bool = False) -> SplatBuffer:
     """Splat the grid's samples into ``camera`` at ``world_from_camera``.
 
-    depth_tolerance: relative depth band behind the nearest sample whose samples are averaged.
+    depth_tolerance: relative depth band behind the nearest sample whose samples are averaged;
+    footprints: each sample's depth also covers the pixels of its grid cell (a square of
+    half-width round(cell fx / (2 z)) pixels, at most MAX_FOOTPRINT), hiding the samples more than
+    FOOTPRINT_DEPTH cells behind it (not its neighbours on a surface seen at a grazing angle).
     """
     mi = mitsuba()
     import drjit as dr
@@ -60,6 +73,8 @@ def splat(camera: PinholeCamera, world_from_camera: np.ndarray, grid: HashGrid,
     pixel, z, inside = project_to_pixels(camera, world_from_camera, positions)
     nearest = dr.full(mi.Float, np.inf, h * w)
     dr.scatter_reduce(dr.ReduceOp.Min, nearest, z, pixel, inside)
+    if footprints:
+        _splat_footprints(nearest, camera, world_from_camera, positions, grid.cell_size)
     front = inside & (z <= dr.gather(mi.Float, nearest, pixel, inside) * (1.0 + depth_tolerance))
     sums = dr.zeros(mi.Float, h * w * 7)
     base = pixel * 7
@@ -76,3 +91,27 @@ def splat(camera: PinholeCamera, world_from_camera: np.ndarray, grid: HashGrid,
     normal /= np.maximum(np.linalg.norm(normal, axis=2, keepdims=True), 1e-6)
     return SplatBuffer(np.where(coverage, nearest, 0.0).astype(np.float32), normal.astype(np.float32),
                        (sums[..., 4:7] / safe).astype(np.float32), coverage)
+
+
+def _splat_footprints(nearest, camera: PinholeCamera, world_from_camera: np.ndarray, positions, cell: float) -> None:
+    """Scatter-min the depth of each sample at ``positions`` (mi.Point3f) plus FOOTPRINT_DEPTH
+    cells into the square of pixels its cell (``cell`` metres) covers, samples just outside the
+    image included (a cube face's footprints reach across its border); ``nearest`` is updated."""
+    mi = mitsuba()
+    import drjit as dr
+
+    width, height = camera.width, camera.height
+    column, row, z, front = project_to_columns_rows(camera, world_from_camera, positions)
+    spacing = cell * float(camera.fx) * dr.rcp(dr.maximum(z, 1e-6))
+    radius = mi.Int32(dr.clip(dr.ceil(0.5 * spacing - 0.5), 0.0, float(MAX_FOOTPRINT)))
+    behind = z + FOOTPRINT_DEPTH * cell
+    side = 2 * radius + 1
+    reaches = front & (column >= -radius) & (column < width + radius) & (row >= -radius) & (row < height + radius)
+
+    def body(k):
+        c, r = column + k % side - radius, row + k // side - radius
+        valid = reaches & (c >= 0) & (c < width) & (r >= 0) & (r < height)
+        dr.scatter_reduce(dr.ReduceOp.Min, nearest, behind, mi.UInt32(dr.select(valid, r * width + c, 0)), valid)
+        return (k + 1,)
+
+    dr.while_loop((mi.Int32(0),), lambda k: k < side * side, body, labels=("k",), label="splat footprints")
