@@ -145,19 +145,25 @@ def test_a_near_surface_hides_what_lies_behind_it_in_the_impostor():
     assert np.median(np.abs(stored - expected) / expected) < 0.02
 
 
-def test_environment_mapping_hides_the_object_from_points_its_centre_does_not_see():
-    """EM's occlusion test: a floor point under the table gets a real surface at its origin
-    (distance 0, the object hidden); a point near the wall, which the centre sees over the
-    table's edge, gets the stored distance in the ray's direction."""
+@pytest.mark.parametrize("method", ["em", "dit"])
+def test_queries_hide_the_object_from_points_the_centre_does_not_see(method):
+    """The occlusion test of EM and DIT: a floor point under the table gets a real surface at
+    its origin (distance 0: the object hidden; DIT's search used to find no crossing there and
+    report nothing in the way). A point near the wall, which the centre sees over the table's
+    edge, gets a distance: EM the centre's in the ray's direction (the ceiling 1.85 m above the
+    centre), DIT the traced one (2 m up to the ceiling; its 10 search and 4 secant steps land
+    within 10 % from this far off the centre)."""
     mi = mitsuba()
     impostor, centre = room_with_table()
+    query = EnvironmentMapQuery(impostor) if method == "em" else ImpostorTracer(impostor)
     origins = np.array([[2.0, 0.0, 2.5], [2.0, 1.0, 4.9]])
     up = np.array([[0.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
-    result = EnvironmentMapQuery(impostor).query(device_arrays.points(origins), device_arrays.vectors(up),
-                                                 mi.Float(0.0))
-    distance = np.asarray(result.distance)
+    distance = np.asarray(query.query(device_arrays.points(origins), device_arrays.vectors(up), mi.Float(0.0)).distance)
     assert distance[0] == 0.0
-    assert distance[1] == pytest.approx(ROOM[1] - centre[1], rel=0.02)
+    if method == "em":
+        assert distance[1] == pytest.approx(ROOM[1] - centre[1], rel=0.02)
+    else:
+        assert distance[1] == pytest.approx(ROOM[1] - origins[1, 1], rel=0.1)
 
 
 def sphere_mesh(radius: float, subdivisions: int = 3) -> TriangleMesh:

@@ -29,6 +29,10 @@ FACE_AXES = (
 )
 
 
+HIDDEN_TOLERANCE = 0.05  # relative: a point this much farther than the stored distance is hidden
+HIDDEN_MARGIN = 0.02  # metres, on top: the depth of a grazing texel changes this much across it
+
+
 def face_camera(resolution: int) -> PinholeCamera:
     """The 90-degree pinhole camera whose pixel centres are a face's texel centres."""
     half = resolution / 2
@@ -122,6 +126,16 @@ class DistanceImpostor:
 
         _, distance = self._device()
         return dr.gather(mi.Float, distance, self._texel(directions, self.resolution))
+
+    def hides(self, points):
+        """Points (mi.Point3f) the centre does not see (mi.Bool): farther from it than the stored
+        distance towards them, by HIDDEN_TOLERANCE and HIDDEN_MARGIN. Such a point cannot see
+        an object at the centre either: the table top between the object on it and the floor."""
+        import drjit as dr
+
+        mi = mitsuba()
+        toward = points - mi.Point3f(*[float(v) for v in self.centre])
+        return dr.norm(toward) > self.distance_towards(toward) * (1.0 + HIDDEN_TOLERANCE) + HIDDEN_MARGIN
 
     def level_for(self, solid_angle):
         """Continuous mip level (mi.Float) whose texels cover ``solid_angle`` steradians."""

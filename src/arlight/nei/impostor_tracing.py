@@ -7,6 +7,10 @@ geometrically growing t brackets the first such crossing, secant steps refine it
 "iterative secant refinement of the lookup direction"). The search runs on the most detailed
 level; a cone's radiance is then read at the level of its footprint seen from the centre.
 Rays whose search finds no crossing fall back to the environment-map lookup of their direction.
+A ray from a point the centre does not see starts behind the stored surface, where the search
+cannot tell what lies between it and the centre: as in EM, its query reports a real surface at
+the origin (distance 0), so that it cannot see the object (before, it found no crossing and
+reported nothing in the way: a haze of false shadows over surfaces hidden from the object).
 """
 
 from __future__ import annotations
@@ -69,4 +73,5 @@ class ImpostorTracer:
         footprint = solid_angle * t * t / dr.maximum(seen, 1e-8)
         lookup = dr.select(found, point, directions)
         level = di.level_for(dr.select(found, footprint, solid_angle))
-        return QueryResult(di.radiance_towards(lookup, level), dr.select(found, t, mi.Float(np.inf)), found)
+        distance = dr.select(di.hides(origins), 0.0, dr.select(found, t, mi.Float(np.inf)))
+        return QueryResult(di.radiance_towards(lookup, level), distance, found)
