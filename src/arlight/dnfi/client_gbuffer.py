@@ -48,17 +48,14 @@ class ClientObject:
 
 @dataclass
 class ClientGBuffer:
-    """(H, W) images: depth (camera z, metres, inf where nothing), virtual (bool), object (int,
-    the virtual object's index, -1 elsewhere), indirect (virtual pixels' PRT radiance), and, read
-    back from the device on first use, position, normal (unit, facing the camera) and
-    reflectance (diffuse). ``surfaces`` holds the last three, the indirect radiance and the
-    object index on the device (one lane per pixel, row-major), which the shading kernel reads
-    without a round trip through the host."""
+    """(H, W) images: depth (camera z, metres, inf where nothing) and virtual (bool) on the host;
+    ``surfaces`` holds, on the device (one lane per pixel, row-major), position, normal (unit,
+    facing the camera), reflectance (diffuse), indirect (virtual pixels' PRT radiance) and object
+    (int, the virtual object's index, -1 elsewhere), which the shading kernel reads without a
+    round trip through the host; they are read back as images on first use."""
 
     depth: np.ndarray
     virtual: np.ndarray
-    object: np.ndarray
-    indirect: np.ndarray
     surfaces: dict = field(repr=False)
 
     def _image(self, name: str) -> np.ndarray:
@@ -75,6 +72,14 @@ class ClientGBuffer:
     @cached_property
     def reflectance(self) -> np.ndarray:
         return self._image("reflectance")
+
+    @cached_property
+    def indirect(self) -> np.ndarray:
+        return self._image("indirect")
+
+    @cached_property
+    def object(self) -> np.ndarray:
+        return np.asarray(self.surfaces["object"]).reshape(self.depth.shape)
 
     @property
     def coverage(self) -> float:
@@ -129,10 +134,6 @@ def client_gbuffer(world_from_camera: np.ndarray, camera_directions, shape: tupl
         virtual |= mine
     dr.eval(depth, normal, si.p, reflectance, indirect, virtual, index)  # one kernel: read one by one, each re-traces
     h, w = shape
-
-    def image(value) -> np.ndarray:
-        return device_arrays.host(value, np.float32).reshape(h, w, *(() if dr.depth_v(value) == 1 else (3,)))
-
-    return ClientGBuffer(image(depth), np.asarray(virtual).reshape(h, w), np.asarray(index).reshape(h, w),
-                         image(indirect), {"position": mi.Vector3f(si.p), "normal": normal, "reflectance": reflectance,
-                                           "indirect": indirect, "object": index})
+    return ClientGBuffer(device_arrays.host(depth, np.float32).reshape(h, w), np.asarray(virtual).reshape(h, w),
+                         {"position": mi.Vector3f(si.p), "normal": normal, "reflectance": reflectance,
+                          "indirect": indirect, "object": index})

@@ -53,12 +53,12 @@ class TileGrid:
         """Tiles over a depth image (H, W) (camera z, inf where nothing was hit)."""
         h, w = depth.shape
         rows, columns = -(-h // tile), -(-w // tile)
-        padded = np.full((rows * tile, columns * tile), np.inf)
+        padded = np.full((rows * tile, columns * tile), np.inf, np.float32)
         padded[:h, :w] = depth
-        blocks = padded.reshape(rows, tile, columns, tile)
-        finite = np.isfinite(blocks)
-        z_min = np.where(finite, blocks, np.inf).min(axis=(1, 3))
-        z_max = np.where(finite, blocks, -np.inf).max(axis=(1, 3))
+        # each tile's pixels contiguous: NumPy reduces a last axis 3x faster than axes (1, 3)
+        blocks = padded.reshape(rows, tile, columns, tile).transpose(0, 2, 1, 3).reshape(rows, columns, tile * tile)
+        z_min = blocks.min(axis=2).astype(np.float64)
+        z_max = np.where(np.isfinite(blocks), blocks, -np.inf).max(axis=2).astype(np.float64)
         return cls(tile, columns, rows, z_min, z_max)
 
     def corner_rays(self, camera: PinholeCamera) -> np.ndarray:
