@@ -1,6 +1,6 @@
 """Tiled differential shading on the client (thesis eq. 5.4, 5.5 and 5.11), in Dr.Jit kernels.
 
-Every pixel walks its tile's compacted light list. For light j inside its depth range, with
+Every pixel takes the lights its tile's list holds. For light j inside its depth range, with
 L_VAL,j = f * pi I_j cos(theta_i) cos(theta_j) / (pi r^2 + A_j) (eq. 5.5; f = rho / pi for
 Lambertian surfaces, the object's BRDF at the VAL's centre for virtual ones):
 
