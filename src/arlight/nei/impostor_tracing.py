@@ -5,7 +5,11 @@ A ray ``r(t) = x + t w`` seen from the impostor's centre c meets the stored surf
 positive (behind it), l being the stored distance in that direction. A linear search over
 geometrically growing t brackets the first such crossing, secant steps refine it (the method's
 "iterative secant refinement of the lookup direction"). The search runs on the most detailed
-level; a cone's radiance is then read at the level of its footprint seen from the centre.
+level; a cone's radiance is then read at the level of its footprint seen from the centre, but
+never coarser than its own solid angle (EM's level): the blur of coarse levels is a bias of the
+differential estimator (it averages a bright source behind the object with its surroundings),
+and a cone from a point farther from its hit than the centre would otherwise read coarser than
+EM does. Capped, `dit/med` went from 52.1 to 50.8 % on the office (EM 51.6 %).
 Rays whose search finds no crossing fall back to the environment-map lookup of their direction.
 A ray from a point the centre does not see starts behind the stored surface, where the search
 cannot tell what lies between it and the centre: as in EM, its query reports a real surface at
@@ -72,6 +76,6 @@ class ImpostorTracer:
         # the cone's footprint at the hit, t^2 Omega, subtends t^2 Omega / |p - c|^2 from the centre
         footprint = solid_angle * t * t / dr.maximum(seen, 1e-8)
         lookup = dr.select(found, point, directions)
-        level = di.level_for(dr.select(found, footprint, solid_angle))
+        level = di.level_for(dr.minimum(dr.select(found, footprint, solid_angle), solid_angle))  # see the docstring
         distance = dr.select(di.hides(origins), 0.0, dr.select(found, t, mi.Float(np.inf)))
         return QueryResult(di.radiance_towards(lookup, level), distance, found)
