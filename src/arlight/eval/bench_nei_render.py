@@ -173,14 +173,18 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
                                                                     "object_rel_rmse")}
     high = PRESETS["high"]
     converging = []
-    for passes in progressive:
+    for passes in progressive:  # every evaluated frame: the errors' means, and each frame's
         settings = AugmentSettings(method="dit", quality=high, progressive=passes, acquisition=acquisition)
-        first = next(iter(frames))
         augmenter = Augmenter(cloud, capture.camera, objects[tuple(high.object_volume)], settings)
-        start = time.perf_counter()
-        result = augmenter.render(frames[first])
-        figures = augmentation_errors(result.delta, result.augmented_reference, truths[first], gains0)
-        converging.append({"passes": passes, "seconds": time.perf_counter() - start, **figures})
+        per_frame, seconds = {}, []
+        for index, frame in frames.items():
+            start = time.perf_counter()
+            result = augmenter.render(frame)
+            seconds.append(time.perf_counter() - start)
+            per_frame[index] = augmentation_errors(result.delta, result.augmented_reference, truths[index], gains0)
+        converging.append({"passes": passes, "seconds": float(np.median(seconds)), "per_frame": per_frame,
+                           **{key: float(np.mean([e[key] for e in per_frame.values()])) for key in
+                              ("delta_rel_rmse", "delta_rel_rmse_noise_corrected", "object_rel_rmse")}})
     return {"machine": machine_info(), "backend": machine_info()["backend"], "resolution": list(resolution),
             "capture": {"scan_frames": scan_frames, "orbit_frames": orbit_frames, "spp": spp,
                         "depth": "dense", "points": len(cloud)},
