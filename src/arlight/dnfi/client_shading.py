@@ -185,6 +185,10 @@ def _light_pass(lanes, depth, surfaces: dict, lights: _LightConstants, material,
     masks = [dr.gather(mi.UInt32, lights.masks, tile * lights.words + k) for k in range(lights.words)]
     bias, resolution = 1.0 + lights.bias, lights.resolution
 
+    def keep(total, tests):
+        """The branch that leaves the state as it is."""
+        return total, tests
+
     def light_j(j: int, total, tests):
         c = constants[j * LIGHT_CONSTANTS:(j + 1) * LIGHT_CONSTANTS]
         row, position, normal, intensity, area = c[0:12], c[12:15], c[15:18], c[18:21], c[21]
@@ -216,9 +220,6 @@ def _light_pass(lanes, depth, surfaces: dict, lights: _LightConstants, material,
         def real_visible(inside, lz, texel):
             return ~inside | (lz <= dr.gather(mi.Float, lights.real_maps, texel, inside) * bias)
 
-        def keep(total, tests):
-            return total, tests
-
         if on_object:  # lit by every VAL it faces: the facing test first, then the maps
             wi, falloff, facing = geometry()
 
@@ -243,8 +244,7 @@ def _light_pass(lanes, depth, surfaces: dict, lights: _LightConstants, material,
     total, tests = dr.zeros(mi.Vector3f, dr.width(z)), dr.zeros(mi.UInt32, dr.width(z))
     for j in range(lights.count):
         listed = (masks[j // 32] & mi.UInt32(1 << (j % 32))) != 0
-        total, tests = dr.if_stmt((total, tests), listed, lambda total, tests, j=j: light_j(j, total, tests),
-                                  lambda total, tests: (total, tests))
+        total, tests = dr.if_stmt((total, tests), listed, lambda total, tests, j=j: light_j(j, total, tests), keep)
     return total, tests
 
 

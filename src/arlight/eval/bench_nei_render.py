@@ -107,6 +107,12 @@ def at_time(curve: list[dict], ms: float) -> dict:
     return fitting[-1] if fitting else curve[0]
 
 
+def mean_errors(errors: list[dict]) -> dict:
+    """The mean over frames of :func:`augmentation_errors`' three error figures."""
+    return {key: float(np.mean([e[key] for e in errors]))
+            for key in ("delta_rel_rmse", "delta_rel_rmse_noise_corrected", "object_rel_rmse")}
+
+
 def render_entry(cloud, camera, obj, settings: AugmentSettings, frames: dict, truths: dict, gains0,
                  repeats: int) -> dict:
     """Time one method and preset over ``frames`` (after a warm-up pass) and measure its errors."""
@@ -124,8 +130,7 @@ def render_entry(cloud, camera, obj, settings: AugmentSettings, frames: dict, tr
             if repeat == 0:
                 errors.append(augmentation_errors(result.delta, result.augmented_reference, truths[index], gains0))
     entry = timing_figures(augmenter.timer)
-    entry.update({key: float(np.mean([e[key] for e in errors])) for key in
-                  ("delta_rel_rmse", "delta_rel_rmse_noise_corrected", "object_rel_rmse")})
+    entry.update(mean_errors(errors))
     entry.update(build_representation_ms=build_ms, first_pass_ms=warm_up_ms)
     return entry
 
@@ -183,8 +188,7 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
             seconds.append(time.perf_counter() - start)
             per_frame[index] = augmentation_errors(result.delta, result.augmented_reference, truths[index], gains0)
         converging.append({"passes": passes, "seconds": float(np.median(seconds)), "per_frame": per_frame,
-                           **{key: float(np.mean([e[key] for e in per_frame.values()])) for key in
-                              ("delta_rel_rmse", "delta_rel_rmse_noise_corrected", "object_rel_rmse")}})
+                           **mean_errors(list(per_frame.values()))})
     return {"machine": machine_info(), "backend": machine_info()["backend"], "resolution": list(resolution),
             "capture": {"scan_frames": scan_frames, "orbit_frames": orbit_frames, "spp": spp,
                         "depth": "dense", "points": len(cloud)},
