@@ -21,6 +21,7 @@ from arlight.nei.impostor_tracing import ImpostorTracer
 from arlight.nei.material_estimation import estimate_reflectance
 from arlight.nei.object_shading import shade_object
 from arlight.nei.scene_volume import SceneVolume
+from arlight.nei.surface_sampling import surface_cones
 from arlight.nei.virtual_object import PrimaryHits, VirtualObject
 
 ROOM = np.array([4.0, 3.0, 5.0])
@@ -99,6 +100,25 @@ def test_queries_find_the_walls_of_a_box_room(room):
     assert vct[0] > 0.95 and vct[1] < 0.02 and vct[2] > 0.95
     # environment mapping ignores where the ray starts: parallax makes it clearly worse off-centre
     assert em[1] > 10 * dit[1] and em[2] < dit[2]
+
+
+def test_cone_layers_split_at_a_distance(room):
+    """VCT split along its axis: in front of the wall a cone has crossed nothing (transmittance 1)
+    and what lies behind the split is the wall's colour; past the wall everything is in front
+    (but for the few cones that leave the volume, whose last voxels hold the walls, before they
+    are opaque)."""
+    mi = mitsuba()
+    cloud = box_room()
+    tracer = VoxelConeTracer(SceneVolume.build(cloud, 128))
+    origins, directions = random_rays(200, ROOM / 2, 0.5, seed=7)
+    distance, colour = box_exit(origins, directions)
+    o, w = device_arrays.points(origins), device_arrays.vectors(directions)
+    cone = mi.Float(np.full(len(origins), 0.01))
+    before, behind = tracer.layers_behind(o, w, cone, mi.Float(0.5 * distance))
+    past, _ = tracer.layers_behind(o, w, cone, mi.Float(distance + 0.2))
+    assert np.asarray(before).min() > 0.99
+    assert np.median(np.abs(np.asarray(behind).T - colour).max(axis=1)) < 0.05
+    assert np.quantile(np.asarray(past), 0.9) < 0.1
 
 
 def test_tracing_from_the_centre_is_environment_mapping(room):
@@ -201,6 +221,28 @@ def test_material_estimation_recovers_albedo_in_a_white_furnace():
     for query, tolerance in ((ImpostorTracer(impostor), 0.01), (VoxelConeTracer(SceneVolume.build(cloud, 128)), 0.06)):
         rho = estimate_reflectance(positions, normals, albedo * 2.0, query, 64)
         np.testing.assert_allclose(rho, albedo, rtol=tolerance)
+
+
+@pytest.mark.parametrize("horizon", [1.0, 0.5])
+def test_surface_cones_stay_above_the_horizon(horizon):
+    """A cone's half-angle (from its solid angle, 2 pi (1 - cos h)) never exceeds ``horizon``
+    times its elevation above the tangent plane, and cones well above it keep the filtered
+    importance sampling aperture 1 / (N pdf) with pdf = cos(theta) / pi."""
+    rng = np.random.default_rng(3)
+    normals = rng.normal(size=(50, 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    samples = 16
+    _, directions, solid_angle = surface_cones(rng.uniform(-1, 1, (50, 3)), normals, samples, seed=4, offset=0.0,
+                                                    horizon=horizon)
+    w, omega = np.asarray(directions).T, np.asarray(solid_angle)
+    cosine = np.sum(w * np.repeat(normals, samples, axis=0), axis=1)
+    elevation = np.arcsin(np.clip(cosine, 0.0, 1.0))
+    half_angle = np.arccos(1.0 - omega / (2.0 * np.pi))
+    assert np.all(half_angle <= horizon * elevation + 1e-4)
+    fis = np.pi / (samples * np.maximum(cosine, 1e-6))
+    open_ = np.arccos(np.clip(1.0 - fis / (2.0 * np.pi), -1.0, 1.0)) < horizon * elevation - 1e-3
+    assert open_.mean() > 0.5
+    np.testing.assert_allclose(omega[open_], fis[open_], rtol=1e-4)
 
 
 def test_convex_object_in_a_white_furnace_reflects_its_albedo():

@@ -140,7 +140,8 @@ class Augmenter:
             background = np.flatnonzero(~mask & (depth > 0))
             with t.step("differential_background"):
                 plan = DifferentialPlan.draw(positions[background], normals[background], self.obj.volume,
-                                             q.differential_samples, q.cache, seed + 1, s.offset)
+                                             q.differential_samples, q.cache, seed + 1, s.offset,
+                                             self.environment.horizon)
             affected = plan.affected
             with t.step("material_estimation"):
                 rho = np.zeros((len(background), 3))

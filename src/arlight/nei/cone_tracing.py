@@ -23,11 +23,26 @@ class VoxelConeTracer:
     opaque: accumulated opacity at which a cone stops."""
 
     name = "vct"
+    # a cone reads voxels as wide as itself, trilinearly, so a surface shows up to about one
+    # diameter off its plane: a cone from a surface opening up to its full elevation grazes the
+    # surface's own voxels all the way (on the office, 41 % of the cones from the table towards the
+    # Bunny stopped in the table within 11 cm). At half its elevation it clears them.
+    horizon = 0.5
+    composites = True
 
     def __init__(self, volume: SceneVolume, start_voxels: float = 2.0, opaque: float = 0.95) -> None:
         self.volume, self.start_voxels, self.opaque = volume, start_voxels, opaque
 
     def query(self, origins, directions, solid_angle) -> QueryResult:
+        return self._march(origins, directions, solid_angle, None)[0]
+
+    def layers_behind(self, origins, directions, solid_angle, split):
+        """Split each cone at ``split`` metres (mi.Float): (transmittance of the layers in front
+        of it, mi.Float; the radiance the layers behind it composite, normalised, mi.Color3f)."""
+        _, transmittance, behind = self._march(origins, directions, solid_angle, split)
+        return transmittance, behind
+
+    def _march(self, origins, directions, solid_angle, split):
         mi = mitsuba()
         import drjit as dr
 
@@ -46,11 +61,14 @@ class VoxelConeTracer:
                 ok &= (p[axis] >= 0.0) & (p[axis] < extent[axis])
             return ok
 
-        def cond(t, colour, alpha, hit_t):
+        split = dr.full(mi.Float, np.inf, n) if split is None else split
+
+        def cond(t, colour, alpha, hit_t, front_colour, front_alpha):
             p = mi.Point3f(*[(origins[a] + directions[a] * t - low[a]) * inv_voxel for a in range(3)])
             return (alpha < self.opaque) & (t < t_max) & inside(p)
 
-        def body(t, colour, alpha, hit_t):
+        def body(t, colour, alpha, hit_t, front_colour, front_alpha):
+            in_front = t < split
             p = mi.Point3f(*[(origins[a] + directions[a] * t - low[a]) * inv_voxel for a in range(3)])
             diameter = dr.maximum(cone_diameter(solid_angle, t), voxel)
             level = dr.log2(diameter * inv_voxel)
@@ -60,10 +78,14 @@ class VoxelConeTracer:
             colour = colour + mi.Color3f(r, g, b) * (weight / dr.maximum(a, 1e-6))
             alpha = alpha + weight
             hit_t = dr.select((hit_t == np.inf) & (alpha >= 0.5), t, hit_t)
-            return t + 0.5 * diameter, colour, alpha, hit_t
+            front_colour = dr.select(in_front, colour, front_colour)
+            front_alpha = dr.select(in_front, alpha, front_alpha)
+            return t + 0.5 * diameter, colour, alpha, hit_t, front_colour, front_alpha
 
         state = (mi.Float(self.start_voxels * voxel) + dr.zeros(mi.Float, n), dr.zeros(mi.Color3f, n),
-                 dr.zeros(mi.Float, n), dr.full(mi.Float, np.inf, n))
-        _, colour, alpha, hit_t = dr.while_loop(state, cond, body, labels=("t", "colour", "alpha", "hit_t"),
-                                                label="voxel cone tracing")
-        return QueryResult(colour / dr.maximum(alpha, 1e-6), hit_t, alpha > 0.0)
+                 dr.zeros(mi.Float, n), dr.full(mi.Float, np.inf, n), dr.zeros(mi.Color3f, n), dr.zeros(mi.Float, n))
+        _, colour, alpha, hit_t, front_colour, front_alpha = dr.while_loop(
+            state, cond, body, labels=("t", "colour", "alpha", "hit_t", "front_colour", "front_alpha"),
+            label="voxel cone tracing")
+        behind = (colour - front_colour) / dr.maximum(alpha - front_alpha, 1e-6)
+        return QueryResult(colour / dr.maximum(alpha, 1e-6), hit_t, alpha > 0.0), 1.0 - front_alpha, behind

@@ -12,6 +12,11 @@ the real surface it meets) and its axis marches the object's volume as a ray up 
 nearer real surface hides the object: ray 3). Where it meets the object (ray 2), the object's
 radiance L_v comes from one diffuse bounce into the environment, shaded by the object's own
 body; Delta L(x, w) = (1 - alpha)(L_v - L_r), alpha the transmittance through the object.
+Voxel cone tracing composites semi-transparent layers instead of meeting one surface: there the
+object is one more layer where the axis first touches it, Delta L(x, w) = (1 - alpha) T (L_v -
+L_behind), T the transmittance of the layers in front of it and L_behind the radiance of those
+behind (on the office this took VCT's error from 79.8 to 72.9 % with the horizon clamp of
+:func:`~arlight.nei.surface_sampling.surface_cones`).
 """
 
 from __future__ import annotations
@@ -43,16 +48,17 @@ class DifferentialPlan:
 
     @classmethod
     def draw(cls, positions: np.ndarray, normals: np.ndarray, volume: ObjectVolume, samples: int, cache: int,
-             seed: int = 0, offset: float = 0.01) -> "DifferentialPlan":
+             seed: int = 0, offset: float = 0.01, horizon: float = 1.0) -> "DifferentialPlan":
         """Draw ``samples`` candidates per point (positions, unit normals ``(P, 3)``) and select the
-        traced ones; ``cache`` >= ``samples`` traces every hit (the plain estimator of eq. 7.8)."""
+        traced ones; ``cache`` >= ``samples`` traces every hit (the plain estimator of eq. 7.8);
+        horizon: the environment's (:func:`~arlight.nei.surface_sampling.surface_cones`)."""
         import drjit as dr
 
         count = len(positions)
         if count == 0:
             empty = np.zeros(0, np.int64)
             return cls(samples, cache, None, None, None, empty, empty)
-        origins, directions, solid_angle = surface_cones(positions, normals, samples, seed, offset)
+        origins, directions, solid_angle = surface_cones(positions, normals, samples, seed, offset, horizon)
         _, _, in_box = volume.box_interval(origins, directions)
         dr.eval(origins, directions, solid_angle, in_box)
         box = np.asarray(in_box).reshape(count, samples)
@@ -78,11 +84,20 @@ class DifferentialPlan:
             return delta
         index = device_arrays.uints(self.chosen)
         o, w, cone = (device_arrays.take(a, index) for a in (self.origins, self.directions, self.solid_angle))
-        real = environment.query(o, w, cone)
         # the object blocks the cone's axis as a ray: the widest cones' "largest occupancy along
         # the way" is exact only for convex objects and left the Bunny's shadow 25 % too weak
-        hit = volume.march(o, w, dr.zeros(mi.Float, dr.width(w)), t_limit=real.distance)
-        change = (1.0 - hit.transmittance) * (hit.bounce(environment, volume.voxel, seed, volume) - real.radiance)
+        ray = dr.zeros(mi.Float, dr.width(w))
+        if environment.composites:
+            # the object is one more layer where the axis first touches it: seen through the
+            # layers in front (cutting the cone where its own opacity passed 1/2 hid the object
+            # behind the grazed surface around x), hiding those behind
+            hit = volume.march(o, w, ray)
+            visible, hidden = environment.layers_behind(o, w, cone, dr.norm(hit.position - o))
+        else:
+            real = environment.query(o, w, cone)
+            hit = volume.march(o, w, ray, t_limit=real.distance)
+            visible, hidden = 1.0, real.radiance
+        change = (1.0 - hit.transmittance) * visible * (hit.bounce(environment, volume.voxel, seed, volume) - hidden)
         per_lane = device_arrays.host(change)
         owner = self.chosen // self.samples
         sums = np.stack([np.bincount(owner, per_lane[:, c], minlength=count) for c in range(3)], axis=1)

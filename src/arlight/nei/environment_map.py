@@ -17,6 +17,8 @@ class EnvironmentMapQuery:
     """EM on a :class:`DistanceImpostor`; cones read the mip level of their solid angle."""
 
     name = "em"
+    horizon = 1.0
+    composites = False
 
     def __init__(self, impostor: DistanceImpostor) -> None:
         self.impostor = impostor

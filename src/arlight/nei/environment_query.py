@@ -26,7 +26,15 @@ class QueryResult:
 class EnvironmentQuery(Protocol):
     """Answers the environment query; ``name`` is the method's short name (em, dit, vct)."""
 
+
     name: str
+    horizon: float
+    """How far a cone from a surface may open: at most this fraction of its elevation above the
+    tangent plane (see :func:`arlight.nei.surface_sampling.surface_cones`)."""
+    composites: bool
+    """True where the answer composites semi-transparent layers along the cone (VCT); such a
+    query also has ``layers_behind(origins, directions, solid_angle, split)``: the layers' transmittance
+    in front of ``split`` metres and the radiance behind it."""
 
     def query(self, origins, directions, solid_angle) -> QueryResult: ...
 

@@ -22,6 +22,7 @@ def estimate_reflectance(positions: np.ndarray, normals: np.ndarray, observed: n
     count = len(positions)
     if count == 0:
         return np.zeros((0, 3))
-    incoming = environment.query(*surface_cones(positions, normals, samples, seed, offset)).radiance
+    cones = surface_cones(positions, normals, samples, seed, offset, environment.horizon)
+    incoming = environment.query(*cones).radiance
     mean = device_arrays.block_means(incoming, samples)
     return np.clip(np.asarray(observed, np.float64) / np.maximum(mean, 1e-6), 0.0, 1.0)

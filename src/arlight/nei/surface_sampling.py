@@ -29,10 +29,17 @@ def cosine_directions(normals, rng):
     return mi.Frame3f(normals).to_world(local), mi.warp.square_to_cosine_hemisphere_pdf(local)
 
 
-def surface_cones(positions: np.ndarray, normals: np.ndarray, samples: int, seed: int, offset: float):
+def surface_cones(positions: np.ndarray, normals: np.ndarray, samples: int, seed: int, offset: float,
+                  horizon: float = 1.0):
     """``samples`` cosine-distributed cones per surface point (positions, unit normals (P, 3)):
     origins ``offset`` metres off the surface, directions and solid angles 1 / (samples pdf),
-    P samples lanes, point-major (mi.Point3f, mi.Vector3f, mi.Float)."""
+    P samples lanes, point-major (mi.Point3f, mi.Vector3f, mi.Float).
+
+    A cone's half-angle is at most ``horizon`` times its axis's elevation above the surface's
+    tangent plane (an environment's :attr:`~arlight.nei.environment_query.EnvironmentQuery.horizon`):
+    a wider cone would dip below the horizon and read the surface it starts from. On the office
+    (frames 52 and 56, ``med``) clamping at the horizon took the difference image's error from
+    51.8 to 50.8 % (EM) and from 50.9 to 50.0 % (DIT)."""
     mi = mitsuba()
     import drjit as dr
 
@@ -41,4 +48,6 @@ def surface_cones(positions: np.ndarray, normals: np.ndarray, samples: int, seed
     n = dr.gather(mi.Vector3f, device_arrays.vectors(normals), owner)
     origins = dr.gather(mi.Point3f, device_arrays.points(positions), owner) + n * offset
     directions, pdf = cosine_directions(n, lane_rng(lanes, seed))
-    return origins, directions, cone_solid_angle(pdf, samples)
+    elevation = dr.asin(dr.clip(dr.dot(n, directions), 0.0, 1.0))
+    widest = 2.0 * dr.pi * (1.0 - dr.cos(horizon * elevation))  # solid angle of that half-angle
+    return origins, directions, dr.minimum(cone_solid_angle(pdf, samples), widest)
