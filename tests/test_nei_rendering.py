@@ -223,11 +223,11 @@ def test_material_estimation_recovers_albedo_in_a_white_furnace():
         np.testing.assert_allclose(rho, albedo, rtol=tolerance)
 
 
-@pytest.mark.parametrize("horizon", [1.0, 0.5])
+@pytest.mark.parametrize("horizon", [None, 1.0, 0.5])
 def test_surface_cones_stay_above_the_horizon(horizon):
     """A cone's half-angle (from its solid angle, 2 pi (1 - cos h)) never exceeds ``horizon``
-    times its elevation above the tangent plane, and cones well above it keep the filtered
-    importance sampling aperture 1 / (N pdf) with pdf = cos(theta) / pi."""
+    times its elevation above the tangent plane, and cones well above it (all cones, without a
+    horizon) keep the filtered importance sampling aperture 1 / (N pdf), pdf = cos(theta) / pi."""
     rng = np.random.default_rng(3)
     normals = rng.normal(size=(50, 3))
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
@@ -238,8 +238,11 @@ def test_surface_cones_stay_above_the_horizon(horizon):
     cosine = np.sum(w * np.repeat(normals, samples, axis=0), axis=1)
     elevation = np.arcsin(np.clip(cosine, 0.0, 1.0))
     half_angle = np.arccos(1.0 - omega / (2.0 * np.pi))
-    assert np.all(half_angle <= horizon * elevation + 1e-4)
     fis = np.pi / (samples * np.maximum(cosine, 1e-6))
+    if horizon is None:
+        np.testing.assert_allclose(omega, fis, rtol=1e-4)
+        return
+    assert np.all(half_angle <= horizon * elevation + 1e-4)
     open_ = np.arccos(np.clip(1.0 - fis / (2.0 * np.pi), -1.0, 1.0)) < horizon * elevation - 1e-3
     assert open_.mean() > 0.5
     np.testing.assert_allclose(omega[open_], fis[open_], rtol=1e-4)

@@ -48,7 +48,7 @@ class DifferentialPlan:
 
     @classmethod
     def draw(cls, positions: np.ndarray, normals: np.ndarray, volume: ObjectVolume, samples: int, cache: int,
-             seed: int = 0, offset: float = 0.01, horizon: float = 1.0) -> "DifferentialPlan":
+             seed: int = 0, offset: float = 0.01, horizon: float | None = None) -> "DifferentialPlan":
         """Draw ``samples`` candidates per point (positions, unit normals ``(P, 3)``) and select the
         traced ones; ``cache`` >= ``samples`` traces every hit (the plain estimator of eq. 7.8);
         horizon: the environment's (:func:`~arlight.nei.surface_sampling.surface_cones`)."""

@@ -17,7 +17,7 @@ class EnvironmentMapQuery:
     """EM on a :class:`DistanceImpostor`; cones read the mip level of their solid angle."""
 
     name = "em"
-    horizon = 1.0
+    horizon = None
     composites = False
 
     def __init__(self, impostor: DistanceImpostor) -> None:

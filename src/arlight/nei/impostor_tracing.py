@@ -31,7 +31,7 @@ class ImpostorTracer:
     refinements; near: metres, where the search starts (rays leave surfaces)."""
 
     name = "dit"
-    horizon = 1.0
+    horizon = None
     composites = False
 
     def __init__(self, impostor: DistanceImpostor, search_steps: int = 10, secant_steps: int = 4,

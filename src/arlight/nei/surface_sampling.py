@@ -30,16 +30,17 @@ def cosine_directions(normals, rng):
 
 
 def surface_cones(positions: np.ndarray, normals: np.ndarray, samples: int, seed: int, offset: float,
-                  horizon: float = 1.0):
+                  horizon: float | None = None):
     """``samples`` cosine-distributed cones per surface point (positions, unit normals (P, 3)):
     origins ``offset`` metres off the surface, directions and solid angles 1 / (samples pdf),
     P samples lanes, point-major (mi.Point3f, mi.Vector3f, mi.Float).
 
-    A cone's half-angle is at most ``horizon`` times its axis's elevation above the surface's
-    tangent plane (an environment's :attr:`~arlight.nei.environment_query.EnvironmentQuery.horizon`):
-    a wider cone would dip below the horizon and read the surface it starts from. On the office
-    (frames 52 and 56, ``med``) clamping at the horizon took the difference image's error from
-    51.8 to 50.8 % (EM) and from 50.9 to 50.0 % (DIT)."""
+    With ``horizon`` (an environment's
+    :attr:`~arlight.nei.environment_query.EnvironmentQuery.horizon`), a cone's half-angle is at
+    most that fraction of its axis's elevation above the tangent plane, so that it never reads the
+    surface it starts from. Only VCT needs it: clamping EM's and DIT's cones at the horizon
+    sharpened their lookups of bright windows near it and raised the office's difference-image
+    error from the true radiance from 42 to 49 % (from the capture it fell by one point)."""
     mi = mitsuba()
     import drjit as dr
 
@@ -48,6 +49,8 @@ def surface_cones(positions: np.ndarray, normals: np.ndarray, samples: int, seed
     n = dr.gather(mi.Vector3f, device_arrays.vectors(normals), owner)
     origins = dr.gather(mi.Point3f, device_arrays.points(positions), owner) + n * offset
     directions, pdf = cosine_directions(n, lane_rng(lanes, seed))
-    elevation = dr.asin(dr.clip(dr.dot(n, directions), 0.0, 1.0))
-    widest = 2.0 * dr.pi * (1.0 - dr.cos(horizon * elevation))  # solid angle of that half-angle
-    return origins, directions, dr.minimum(cone_solid_angle(pdf, samples), widest)
+    solid_angle = cone_solid_angle(pdf, samples)
+    if horizon is not None:
+        elevation = dr.asin(dr.clip(dr.dot(n, directions), 0.0, 1.0))
+        solid_angle = dr.minimum(solid_angle, 2.0 * dr.pi * (1.0 - dr.cos(horizon * elevation)))
+    return origins, directions, solid_angle
