@@ -26,7 +26,6 @@ class QueryResult:
 class EnvironmentQuery(Protocol):
     """Answers the environment query; ``name`` is the method's short name (em, dit, vct)."""
 
-
     name: str
     horizon: float | None
     """How far a cone from a surface may open: at most this fraction of its elevation above the
