@@ -84,6 +84,23 @@ def test_culling_never_changes_the_image(client):
     assert np.abs(images["none"] - background).max() > 0.01  # the object and its shadows are there
 
 
+def test_the_thesis_shader_gives_the_same_image_with_more_lookups(client):
+    """The kernel without early-outs reads both maps at every facing pair: the same image as
+    the default kernel, under every strategy, and at least as many visibility tests; culling
+    leaves it fewer tests."""
+    renderer, pose = client
+    model = synthetic_model(seed=2)
+    gbuffer, background = renderer.prepare(model, pose)
+    reference = renderer.light(gbuffer, background, model, pose, "none")
+    tests = {}
+    for strategy in ("none", "hemisphere", "npc", "tll"):
+        shaded = renderer.light(gbuffer, background, model, pose, strategy, early_out=False)
+        assert np.abs(shaded.radiance - reference.radiance).max() <= 1e-5, strategy
+        tests[strategy] = shaded.visibility_tests
+    assert tests["none"] > reference.visibility_tests
+    assert tests["npc"] < tests["hemisphere"] <= tests["none"]
+
+
 def test_shadow_maps_agree_with_ray_casting(client):
     renderer, pose = client
     model = synthetic_model(8, seed=3)

@@ -39,7 +39,10 @@ class ClientSettings:
     albedo comes from the scene); alpha: their opacity: below 1 they are drawn by tiled forward
     shading with the tiled light lists, up to ``layers`` surfaces deep, alpha-blended back to
     front over the deferred image of the real scene (thesis sections 6.3.4 and 6.4.2), and their
-    shadows on real surfaces are scaled by alpha."""
+    shadows on real surfaces are scaled by alpha. early_out: the shading kernel reads the
+    virtual shadow map first and skips the rest of a pair where it cannot change the pixel;
+    False runs the thesis's shader, which reads both maps at every pair facing the light (the
+    same image, more lookups: the baseline of the thesis's culling speed-ups)."""
 
     culling: Strategy = "npc"
     material: ObjectMaterial = ObjectMaterial()
@@ -50,6 +53,7 @@ class ClientSettings:
     slices_per_frame: int | None = 1
     prt_resolution: int = 16
     background_spp: int = 8
+    early_out: bool = True
 
 
 @dataclass
@@ -122,15 +126,17 @@ class ClientRenderer:
         return gbuffer, background
 
     def light(self, gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, world_from_camera: np.ndarray,
-              culling: Strategy | None = None) -> ShadedFrame:
-        """Cull and shade a prepared frame (``culling`` overrides the settings' strategy)."""
+              culling: Strategy | None = None, early_out: bool | None = None) -> ShadedFrame:
+        """Cull and shade a prepared frame (``culling`` and ``early_out`` override the settings')."""
         with self.timer.step("culling"):
             grid = TileGrid.from_depth(gbuffer.depth, self.settings.tile)
             lists = cull(culling or self.settings.culling, grid, self.camera, world_from_camera,
                          model.positions.astype(np.float64), model.normals.astype(np.float64), self.maps.frusta)
         materials, eye = [o.material for o in self.objects], world_from_camera[:3, 3]
         with self.timer.step("shading"):
-            opaque = shade(gbuffer, background, model, self.maps, grid, lists, materials, eye, self.settings.alpha)
+            early_out = self.settings.early_out if early_out is None else early_out
+            opaque = shade(gbuffer, background, model, self.maps, grid, lists, materials, eye, self.settings.alpha,
+                           early_out)
         glass = [k for k, m in enumerate(materials) if m.kind == "glass"]
         if glass and not self.transparent:
             with self.timer.step("glass"):
@@ -138,7 +144,7 @@ class ClientRenderer:
         if not self.transparent:
             return opaque
         with self.timer.step("transparent"):
-            return self._blend_transparent(opaque, gbuffer, model, world_from_camera, materials)
+            return self._blend_transparent(opaque, gbuffer, model, world_from_camera, materials, early_out)
 
     def _behind(self, depth: np.ndarray) -> np.ndarray:
         """Distance along each pixel's ray just past the surface at camera depth ``depth`` (H, W),
@@ -161,7 +167,8 @@ class ClientRenderer:
         return shaded
 
     def _blend_transparent(self, opaque: ShadedFrame, gbuffer: ClientGBuffer, model: LightModel,
-                           world_from_camera: np.ndarray, materials: list[ObjectMaterial]) -> ShadedFrame:
+                           world_from_camera: np.ndarray, materials: list[ObjectMaterial],
+                           early_out: bool) -> ShadedFrame:
         """Forward-shade the transparent objects' layers (front to back by repeated ray casting)
         with the tiled light lists, and alpha-blend them back to front over ``opaque``."""
         shape = gbuffer.depth.shape
@@ -185,7 +192,7 @@ class ClientRenderer:
         evaluated, tests = opaque.evaluated, opaque.visibility_tests
         for layer in reversed(layers):
             shaded = shade(layer, np.zeros_like(radiance), model, self.maps, grid, lists, materials,
-                           world_from_camera[:3, 3])
+                           world_from_camera[:3, 3], early_out=early_out)
             covered = np.isfinite(layer.depth)[..., None]
             radiance = np.where(covered, alpha * shaded.radiance + (1.0 - alpha) * radiance, radiance)
             evaluated, tests = evaluated + shaded.evaluated, tests + shaded.visibility_tests

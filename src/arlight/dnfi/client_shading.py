@@ -8,10 +8,17 @@ Lambertian surfaces, the object's BRDF at the VAL's centre for virtual ones):
     real pixels:     L = L_b - sum_j V_j (1 - V-hat_j) L_VAL,j
 
 V and V-hat come from the real and the virtual shadow map of the light (one lookup each, depth
-bias relative to the depth). A real pixel's term is zero unless V-hat_j = 0, so each pair first
-reads the virtual map (a cheap projection), and the rest of the pair's work runs only in packets
-of lanes where some virtual object shadows the pixel. Each shadow-map lookup counts as a
-visibility test (thesis figure 6.10b).
+bias relative to the depth). Two kernels:
+
+- ``early_out`` (the default): a real pixel's term is zero unless V-hat_j = 0, so each pair first
+  projects the pixel into the light's frustum and reads the virtual map only inside it, and the
+  rest of the pair's work runs only in packets of lanes where some virtual object shadows the
+  pixel;
+- the thesis's shader (``early_out=False``, section 5.3): every pair that faces the light reads
+  both maps, wherever it is; its lookups are what the thesis's culling saves (section 6.4.1).
+
+Both give the same image. Each shadow-map lookup counts as a visibility test (thesis figure
+6.10b).
 """
 
 from __future__ import annotations
@@ -104,12 +111,14 @@ def light_table(model: LightModel, maps: ShadowMaps) -> np.ndarray:
 
 def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, maps: ShadowMaps, grid: TileGrid,
           lists: LightLists, materials: list[ObjectMaterial] | None = None, eye: np.ndarray | None = None,
-          shadow_strength: float = 1.0) -> ShadedFrame:
+          shadow_strength: float = 1.0, early_out: bool = True) -> ShadedFrame:
     """Shade every pixel of ``gbuffer`` over the camera image ``background`` (H, W, 3). Virtual
     pixels use their object's material (section 5.4.6: Lambert, normalised Blinn-Phong with its
     diffuse layer, or metal with the rescaled Schlick Fresnel and no diffuse layer), each VAL
     taken at its centre; ``eye`` (3,) is the camera position. Without materials all is Lambert.
     shadow_strength: the virtual objects' opacity, scaling the light they take from real pixels.
+    early_out: False runs the thesis's shader, which reads both shadow maps at every facing pair
+    (see the module's docstring).
 
     Only pixels with a surface and a non-empty list run a kernel (culling's whole gain): one for
     the virtual pixels, one for the real ones."""
@@ -122,9 +131,9 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
     radiance = dr.select(virtual, gbuffer.surfaces["indirect"], device_arrays.vectors(background.reshape(-1, 3)))
     if model.count == 0 or lists.entries == 0:
         return ShadedFrame(device_arrays.host(radiance, np.float32).reshape(h, w, 3), 0, 0)
-    lane, layout = dr.arange(mi.UInt32, h * w), (w, grid.tile, grid.columns)
-    listed = dr.gather(mi.UInt32, device_arrays.uints(np.diff(lists.offsets)), _tile_of(lane, *layout))
-    lit = dr.isfinite(depth) & (listed > 0)
+    tiles = _pixel_tiles(h, w, grid.tile)
+    listed = np.diff(lists.offsets)[tiles]  # the lights each pixel's list holds (H W,)
+    lit = np.isfinite(gbuffer.depth.ravel()) & (listed > 0)
     lights = _LightConstants.upload(model, maps, lists)
     glossy = materials is not None and any(m.kind != "lambert" for m in materials)
     material_data = device_arrays.floats(material_table(materials).ravel()) if glossy else None
@@ -132,49 +141,63 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
     dr.eval(radiance)
     tests = 0
     for on_object in (True, False):
-        lanes = dr.compress(lit & (virtual if on_object else ~virtual))
-        if dr.width(lanes) == 0:
+        chosen = np.flatnonzero(lit & (gbuffer.virtual.ravel() == on_object))  # on the host: a gather per
+        if len(chosen) == 0:  # pixel of its list's length would cost more than the shading saves
             continue
+        lanes = device_arrays.uints(chosen)
         material = (material_data, camera) if on_object and glossy else None
-        total, lookups = _frozen_light_pass()(lanes, depth, gbuffer.surfaces, lights, material, on_object,
-                                               float(shadow_strength), layout)
-        dr.scatter_add(radiance, total, lanes)
+        shaded, lookups = _frozen_light_pass(on_object, early_out)(
+            lanes, device_arrays.uints(tiles[chosen]), radiance, depth, gbuffer.surfaces, lights, material,
+            float(shadow_strength))
+        # each pixel once, and already evaluated: a plain scatter, in place (a scatter_add would
+        # reduce through per-core copies, one that reads its target would copy it first)
+        dr.scatter(radiance, shaded, lanes)
         tests += int(dr.sum(mi.UInt64(lookups))[0])
-    evaluated = int(dr.sum(dr.select(lit, mi.UInt64(listed), 0))[0])
-    return ShadedFrame(device_arrays.host(radiance, np.float32).reshape(h, w, 3), evaluated, tests)
+    return ShadedFrame(device_arrays.host(radiance, np.float32).reshape(h, w, 3), int(listed[lit].sum()), tests)
 
 
-def _tile_of(lane, width: int, tile: int, columns: int):
-    """The tile (row-major) of the pixels at row-major indices ``lane`` (device UInt32) of an
-    image ``width`` pixels wide in tiles of ``tile`` pixels, ``columns`` to a row."""
-    return (lane // width // tile) * columns + (lane % width) // tile
+@functools.lru_cache(maxsize=4)
+def _pixel_tiles(height: int, width: int, tile: int) -> np.ndarray:
+    """The tile (row-major) of each pixel of a ``height`` x ``width`` image in tiles of
+    ``tile`` pixels: (H W,) int64, row-major (made once per image size, read-only)."""
+    rows, columns = np.divmod(np.arange(height * width), width)
+    tiles = (rows // tile) * -(-width // tile) + columns // tile
+    tiles.flags.writeable = False
+    return tiles
 
 
 @functools.cache
-def _frozen_light_pass():
-    """:func:`_light_pass`, frozen (made on first use: the Dr.Jit variant is set by then)."""
+def _frozen_light_pass(on_object: bool, early_out: bool):
+    """:func:`_light_pass` for virtual or real pixels with or without early-outs, frozen (made
+    on first use: the Dr.Jit variant is set by then). One frozen function per kind keeps each
+    one's recordings few (a recording per kind of light lists and material)."""
     import drjit as dr
 
-    return dr.freeze(_light_pass)
+    def light_pass_of_kind(lanes, tile, radiance, depth, surfaces, lights, material, shadow_strength):
+        return _light_pass(lanes, tile, radiance, depth, surfaces, lights, material, shadow_strength, on_object,
+                           early_out)
+
+    return dr.freeze(light_pass_of_kind)
 
 
-def _light_pass(lanes, depth, surfaces: dict, lights: _LightConstants, material, on_object: bool,
-                shadow_strength: float, layout: tuple[int, int, int]):
-    """The VALs' differential light at the pixels ``lanes`` (N,) (row-major indices; all
-    virtual or all real as ``on_object`` says), from the G-buffer's ``depth`` and ``surfaces``;
+def _light_pass(lanes, tile, radiance, depth, surfaces: dict, lights: _LightConstants, material,
+                shadow_strength: float, on_object: bool, early_out: bool):
+    """The pixels ``lanes`` (N,) (row-major indices; all virtual or all real as ``on_object``
+    says), in tiles ``tile`` (N,), with the VALs' differential light added to their ``radiance``
+    (device 3-vector over the image), from the G-buffer's ``depth`` and ``surfaces``;
     ``material``: the material table and the camera position for virtual pixels (None: all
-    Lambert); layout: image width, tile size and tiles per row. Returns the radiance to add
-    (device 3-vector) and the shadow-map lookups made per lane.
+    Lambert). Returns the shaded radiance (device 3-vector, N) and the shadow-map
+    lookups made per lane.
 
     Unrolled over the lights, whose constants are read once per packet of lanes (opaque
-    scalars). A packet whose tiles do not list a light skips it. A pair first projects the
-    pixel into the light's frustum and reads its virtual shadow map (the cheap part); a real
-    pixel goes on only where a virtual object shadows it. Frozen (``dr.freeze``): after the
-    first frame of a configuration, the kernel launches without being traced again."""
+    scalars). A packet whose tiles do not list a light skips it. With ``early_out`` a pair first
+    projects the pixel into the light's frustum and reads its virtual shadow map (the cheap
+    part), and a real pixel goes on only where a virtual object shadows it; without, every pair
+    facing the light reads both maps. Frozen (``dr.freeze``): after the first frame of a
+    configuration, the kernel launches without being traced again."""
     mi = mitsuba()
     import drjit as dr
 
-    tile = _tile_of(lanes, *layout)
     z = dr.gather(mi.Float, depth, lanes)
     x, n, rho = [mi.Vector3f(*[dr.gather(mi.Float, component, lanes) for component in surfaces[name]])
                  for name in ("position", "normal", "reflectance")]
@@ -198,16 +221,20 @@ def _light_pass(lanes, depth, surfaces: dict, lights: _LightConstants, material,
                         & (z <= dr.gather(mi.Float, lights.z_end, tile * lights.count + j)))
 
         def projection():
-            """The pixel inside the light's frustum, its depth there, its texel, and whether the
-            virtual map shadows it."""
+            """The pixel inside the light's frustum, its depth there and its texel (clamped to
+            the map's edge outside)."""
             lx, ly, lz = [row[4 * r] * x.x + row[4 * r + 1] * x.y + row[4 * r + 2] * x.z + row[4 * r + 3]
                           for r in range(3)]
             inside = in_range & (lz > 1e-9) & (dr.abs(lx) <= lz) & (dr.abs(ly) <= lz)
             safe = dr.maximum(lz, 1e-9)
             column = dr.clip(mi.UInt32(dr.floor((lx / safe + 1.0) * 0.5 * resolution)), 0, resolution - 1)
             line = dr.clip(mi.UInt32(dr.floor((ly / safe + 1.0) * 0.5 * resolution)), 0, resolution - 1)
-            texel = (j * resolution + line) * resolution + column
-            return inside, lz, texel, inside & (lz > dr.gather(mi.Float, lights.virtual_maps, texel, inside) * bias)
+            return inside, lz, (j * resolution + line) * resolution + column
+
+        def occluded(maps, lz, texel, read):
+            """Whether the shadow map ``maps`` holds a surface in front of the pixel (lanes
+            ``read`` look it up, the others read no surface)."""
+            return read & (lz > dr.gather(mi.Float, maps, texel, read) * bias)
 
         def geometry():
             """Direction to the VAL, both cosines, and whether they face each other."""
@@ -217,31 +244,36 @@ def _light_pass(lanes, depth, surfaces: dict, lights: _LightConstants, material,
             cos_i, cos_j = dr.dot(n, wi), -dr.dot(mi.Vector3f(*normal), wi)
             return wi, cos_i * cos_j / (dr.pi * r2 + area), in_range & (cos_i > 0) & (cos_j > 0)
 
-        def real_visible(inside, lz, texel):
-            return ~inside | (lz <= dr.gather(mi.Float, lights.real_maps, texel, inside) * bias)
-
-        if on_object:  # lit by every VAL it faces: the facing test first, then the maps
+        if on_object or not early_out:  # the facing test first, then the maps
             wi, falloff, facing = geometry()
 
             def lit(total, tests):
-                inside, lz, texel, shadowed = projection()
-                visible = real_visible(inside, lz, texel) & ~shadowed
-                light = reflectance(wi) * mi.Vector3f(*intensity) * falloff
-                return total + dr.select(visible, light, 0.0), tests + 2 * mi.UInt32(inside)
+                inside, lz, texel = projection()
+                read = inside if early_out else facing  # the thesis's shader reads the maps anyway
+                shadowed = inside & occluded(lights.virtual_maps, lz, texel, read)
+                visible = ~(inside & occluded(lights.real_maps, lz, texel, read))
+                if on_object:  # lit by every VAL it faces and sees past both kinds of geometry
+                    change = dr.select(visible & ~shadowed, reflectance(wi) * mi.Vector3f(*intensity) * falloff, 0.0)
+                else:
+                    change = dr.select(visible & shadowed, -shadow_strength * rho * mi.Vector3f(*intensity) * falloff,
+                                       0.0)
+                return total + change, tests + 2 * mi.UInt32(read)
 
             return dr.if_stmt((total, tests), facing, lit, keep)
-        inside, lz, texel, shadowed = projection()  # changed only where a virtual object shadows it
+        inside, lz, texel = projection()  # changed only where a virtual object shadows it
+        shadowed = occluded(lights.virtual_maps, lz, texel, inside)
 
         def darkened(total, tests):
             wi, falloff, facing = geometry()
             lookup = facing & inside
             light = rho * mi.Vector3f(*intensity) * falloff
-            return (total + dr.select(lookup & real_visible(lookup, lz, texel), -shadow_strength * light, 0.0),
+            return (total + dr.select(lookup & ~occluded(lights.real_maps, lz, texel, lookup),
+                                      -shadow_strength * light, 0.0),
                     tests + mi.UInt32(lookup))
 
         return dr.if_stmt((total, tests + mi.UInt32(inside)), shadowed, darkened, keep)
 
-    total, tests = dr.zeros(mi.Vector3f, dr.width(z)), dr.zeros(mi.UInt32, dr.width(z))
+    total, tests = dr.gather(mi.Vector3f, radiance, lanes), dr.zeros(mi.UInt32, dr.width(z))
     for j in range(lights.count):
         listed = (masks[j // 32] & mi.UInt32(1 << (j % 32))) != 0
         total, tests = dr.if_stmt((total, tests), listed, lambda total, tests, j=j: light_j(j, total, tests), keep)

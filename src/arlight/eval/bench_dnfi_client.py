@@ -10,10 +10,16 @@ that goes on), ``frame_ms`` (G-buffer + shadow maps + culling + shading) and
 ``repeats`` runs; the G-buffer and shadow maps are shared by the strategies of a frame. The
 light model is static, so after the first frames no shadow map is stale;
 ``shadow_slice_update_ms`` is what one slice of each kind costs when lights move.
+
+The strategies run with the client's shading kernel (``frames``, with its early-outs) and with
+the thesis's shader (``thesis_kernel``: both shadow maps read at every pair facing the light,
+the baseline of the thesis's 2.2x); each block has its own ``speedup_at_start`` and
+``overhead_at_full`` of the best culling against the hemisphere test.
 """
 
 from __future__ import annotations
 
+import itertools
 import time
 from pathlib import Path
 
@@ -36,6 +42,7 @@ from arlight.world.mobile_capture import pinhole_for
 from arlight.world.renderer import RenderSettings
 
 STRATEGIES = ("hemisphere", "npc", "tll")
+KERNELS = {"early_out": True, "thesis": False}  # shade()'s early_out
 
 
 def light_model(out: Path, lights: int, resolution: int = 512, spp: int = 32):
@@ -92,7 +99,7 @@ def run(out: Path, frames: int = 8, resolution: tuple[int, int] = (960, 540), li
     camera = pinhole_for(*resolution, scene.view.fov_y_deg)
     renderer = ClientRenderer(scene, base_dir, camera, ClientSettings(tile=tile, background_spp=4))
     poses = renderer.approach(frames)
-    per_strategy = {s: [] for s in STRATEGIES}
+    per_kernel = {kernel: {s: [] for s in STRATEGIES} for kernel in KERNELS}
     pixels = resolution[0] * resolution[1]
     renderer.prepare(model, poses[0])  # compile the kernels
     # static lights: the client has built every shadow map by the time the animation starts (one
@@ -104,14 +111,14 @@ def run(out: Path, frames: int = 8, resolution: tuple[int, int] = (960, 540), li
         for _ in range(repeats):
             gbuffer, background = renderer.prepare(model, pose)
         shared = renderer.timer.medians_ms()
-        for strategy in STRATEGIES:
+        for (kernel, early_out), strategy in itertools.product(KERNELS.items(), STRATEGIES):
             times = []
             for _ in range(repeats):
                 start = time.perf_counter()
-                shaded = renderer.light(gbuffer, background, model, pose, strategy)
+                shaded = renderer.light(gbuffer, background, model, pose, strategy, early_out)
                 times.append((time.perf_counter() - start) * 1e3)
             light_ms = float(np.median(times))
-            per_strategy[strategy].append({
+            per_kernel[kernel][strategy].append({
                 "coverage": gbuffer.coverage, "active_light_fraction": shaded.evaluated / (pixels * model.count),
                 "visibility_tests": shaded.visibility_tests, "light_ms": light_ms,
                 "frame_ms": shared["gbuffer"] + shared["shadow_maps"] + light_ms,
@@ -122,21 +129,31 @@ def run(out: Path, frames: int = 8, resolution: tuple[int, int] = (960, 540), li
         start = time.perf_counter()
         renderer.maps.update(model.positions, 1)
         slice_ms.append((time.perf_counter() - start) * 1e3)
-    base = per_strategy["hemisphere"]
-    best = min(("npc", "tll"), key=lambda s: per_strategy[s][0]["frame_ms"])
     figures = {"machine": machine_info(), "backend": machine_info()["backend"], "resolution": list(resolution),
-               "lights": model.count, "tile": tile, "frames": per_strategy, "best": best,
+               "lights": model.count, "tile": tile, **culling_gains(per_kernel["early_out"]),
+               "thesis_kernel": culling_gains(per_kernel["thesis"]),
                "shadow_slice_update_ms": float(np.median(slice_ms))}
-    for name in ("frame_ms", "light_ms"):
-        suffix = "" if name == "frame_ms" else "_light_pass"
-        figures[f"speedup_at_start{suffix}"] = base[0][name] / per_strategy[best][0][name]
-        figures[f"overhead_at_full{suffix}"] = per_strategy[best][-1][name] / base[-1][name] - 1.0
     figures["method_rmse"] = method_rmse(scene, base_dir, server, frame, 16, (320, 180), 256)
     return figures
 
 
+def culling_gains(per_strategy: dict) -> dict:
+    """One kernel's ``frames`` (per strategy, per frame), the ``best`` culling (the faster at
+    the start) and its ``speedup_at_start`` and ``overhead_at_full`` against the hemisphere
+    test, of the whole frame and (``_light_pass``) of culling and shading alone."""
+    base = per_strategy["hemisphere"]
+    best = min(("npc", "tll"), key=lambda s: per_strategy[s][0]["frame_ms"])
+    gains = {"frames": per_strategy, "best": best}
+    for name in ("frame_ms", "light_ms"):
+        suffix = "" if name == "frame_ms" else "_light_pass"
+        gains[f"speedup_at_start{suffix}"] = base[0][name] / per_strategy[best][0][name]
+        gains[f"overhead_at_full{suffix}"] = per_strategy[best][-1][name] / base[-1][name] - 1.0
+    return gains
+
+
 def table(figures: dict) -> Table:
-    """One row per frame: coverage, then frame and light-pass ms per strategy."""
+    """One row per frame: coverage, then frame and light-pass ms and active lights per strategy,
+    then the thesis's shader's frame and light-pass ms per strategy."""
     t = Table(title=f"dnfi-client ({figures['resolution'][0]}x{figures['resolution'][1]}, {figures['lights']} VALs, "
                     f"{figures['backend']})")
     t.add_column("frame")
@@ -144,13 +161,21 @@ def table(figures: dict) -> Table:
     for strategy in STRATEGIES:
         t.add_column(f"{strategy} ms (light)", justify="right")
         t.add_column(f"{strategy} lights", justify="right")
+    for strategy in STRATEGIES:
+        t.add_column(f"thesis kernel {strategy}", justify="right")
+    thesis = figures["thesis_kernel"]
     for index in range(len(figures["frames"]["hemisphere"])):
         row = [str(index), f"{figures['frames']['hemisphere'][index]['coverage']:.0%}"]
         for strategy in STRATEGIES:
             e = figures["frames"][strategy][index]
             row += [f"{e['frame_ms']:.0f} ({e['light_ms']:.0f})", f"{e['active_light_fraction']:.0%}"]
+        for strategy in STRATEGIES:
+            e = thesis["frames"][strategy][index]
+            row.append(f"{e['frame_ms']:.0f} ({e['light_ms']:.0f})")
         t.add_row(*row)
-    t.caption = (f"best {figures['best']}: speed-up at start {figures['speedup_at_start']:.2f}x "
-                 f"(light pass {figures['speedup_at_start_light_pass']:.2f}x), overhead at full coverage "
-                 f"{figures['overhead_at_full']:.1%} (light pass {figures['overhead_at_full_light_pass']:.1%})")
+    t.caption = "\n".join(
+        f"{name}: best {gains['best']}, speed-up at start {gains['speedup_at_start']:.2f}x "
+        f"(light pass {gains['speedup_at_start_light_pass']:.2f}x), overhead at full coverage "
+        f"{gains['overhead_at_full']:.1%} (light pass {gains['overhead_at_full_light_pass']:.1%})"
+        for name, gains in (("client kernel", figures), ("thesis kernel", thesis)))
     return t
