@@ -15,7 +15,7 @@ from arlight.core.mesh import TriangleMesh
 from arlight.core.pose import look_at
 from arlight.dnfi.client_renderer import ClientRenderer, ClientSettings
 from arlight.dnfi.light_model import LightModel
-from arlight.dnfi.prt import transfer_coefficients
+from arlight.dnfi.prt import indirect_radiance, transfer_coefficients
 from arlight.world.builtin_scenes import builtin_scene
 from arlight.world.mobile_capture import pinhole_for
 
@@ -285,3 +285,30 @@ def test_glass_of_index_one_without_absorption_is_invisible_where_it_faces_the_c
         scale = frame.background[facing].max()
     assert results[1.0] <= 1e-4 * scale
     assert results[1.5] > 0.05 * scale
+
+
+def test_gbuffer_interpolates_the_vertices_prt_radiance(client):
+    """At the object's pixels the G-buffer's indirect radiance is the barycentric blend of its
+    triangle's vertex PRT radiance (eq. 5.6): the triangle found here by brute force among those
+    nearest the G-buffer's position (the one it lies in), the weights by trimesh."""
+    renderer, pose = client
+    model = synthetic_model(seed=4)
+    gbuffer, _ = renderer.prepare(model, pose)
+    obj = renderer.objects[0]
+    mesh = obj.mesh.to_trimesh()
+    points = gbuffer.position[gbuffer.virtual & (gbuffer.object == 0)].astype(np.float64)
+    shaded = gbuffer.indirect[gbuffer.virtual & (gbuffer.object == 0)]
+    assert len(points) > 50
+    near = np.argpartition(np.linalg.norm(mesh.triangles_center[None] - points[:, None], axis=2), 24, axis=1)[:, :24]
+    radiance = indirect_radiance(obj.transfer, obj.diffuse, model.sh[0])
+    found = 0
+    for point, candidates, value in zip(points, near, shaded):
+        weights = trimesh.triangles.points_to_barycentric(mesh.triangles[candidates], np.tile(point, (24, 1)))
+        normal = mesh.face_normals[candidates]
+        off_plane = np.abs(np.sum((point - mesh.triangles[candidates, 0]) * normal, axis=1))
+        inside = (weights.min(axis=1) > -1e-3) & (off_plane < 1e-4)
+        if inside.any():
+            k = np.flatnonzero(inside)[0]
+            np.testing.assert_allclose(value, weights[k] @ radiance[mesh.faces[candidates[k]]], rtol=0.01, atol=1e-5)
+            found += 1
+    assert found > 0.8 * len(points)

@@ -123,12 +123,18 @@ def client_gbuffer(world_from_camera: np.ndarray, camera_directions, shape: tupl
         mine = found & (hit.shape == mi.ShapePtr(mesh_shape))
         light = device_arrays.floats(indirect_radiance(obj.transfer, obj.diffuse, radiance_sh[k]).ravel())
         faces = mi.UInt32(np.ascontiguousarray(obj.mesh.faces.ravel(), np.uint32))
-        b1, b2 = hit.prim_uv.x, hit.prim_uv.y
-        value = dr.zeros(mi.Vector3f, dr.width(directions))
-        for corner, weight in enumerate((1.0 - b1 - b2, b1, b2)):
-            vertex = dr.gather(mi.UInt32, faces, hit.prim_index * 3 + corner, mine)
-            value += weight * mi.Vector3f(*[dr.gather(mi.Float, light, vertex * 3 + c, mine) for c in range(3)])
-        indirect = dr.select(mine, value, indirect)
+
+        def interpolated(indirect, mine=mine, faces=faces, light=light):
+            """The PRT radiance at the hit, from its triangle's vertices (in packets of lanes
+            that see the object: its gathers cost the same per lane whether masked or not)."""
+            b1, b2 = hit.prim_uv.x, hit.prim_uv.y
+            value = dr.zeros(mi.Vector3f, dr.width(b1))
+            for corner, weight in enumerate((1.0 - b1 - b2, b1, b2)):
+                vertex = dr.gather(mi.UInt32, faces, hit.prim_index * 3 + corner, mine)
+                value += weight * mi.Vector3f(*[dr.gather(mi.Float, light, vertex * 3 + c, mine) for c in range(3)])
+            return (dr.select(mine, value, indirect),)
+
+        (indirect,) = dr.if_stmt((indirect,), mine, interpolated, lambda indirect: (indirect,))
         reflectance = dr.select(mine, mi.Vector3f(*[float(v) for v in obj.diffuse]), reflectance)
         index = dr.select(mine, k, index)
         virtual |= mine
