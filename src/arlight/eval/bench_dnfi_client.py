@@ -7,7 +7,7 @@ hand to the pixels, over pixels x lights), ``visibility_tests`` (shadow-map look
 the virtual map for each pair inside the light's frustum, one of the real map for each pair
 that goes on), ``frame_ms`` (G-buffer + shadow maps + culling + shading) and
 ``light_ms`` (culling + shading, the part the strategies change). Times are medians of
-``repeats`` runs; the G-buffer and shadow maps are shared by the strategies of a frame. The
+``repeats`` runs, the configurations taking turns; the G-buffer and shadow maps are shared by the strategies of a frame. The
 light model is static, so after the first frames no shadow map is stale;
 ``shadow_slice_update_ms`` is what one slice of each kind costs when lights move.
 
@@ -93,7 +93,7 @@ def method_rmse(scene, base_dir, server, frame, lights: int, resolution: tuple[i
 
 
 def run(out: Path, frames: int = 8, resolution: tuple[int, int] = (960, 540), lights: int = 32, tile: int = 16,
-        repeats: int = 3) -> dict:
+        repeats: int = 5) -> dict:
     """Run the benchmark; returns the figures (also written to ``out/dnfi-client.json``)."""
     scene, base_dir, model, server, frame = light_model(out, lights)
     camera = pinhole_for(*resolution, scene.view.fov_y_deg)
@@ -111,13 +111,18 @@ def run(out: Path, frames: int = 8, resolution: tuple[int, int] = (960, 540), li
         for _ in range(repeats):
             gbuffer, background = renderer.prepare(model, pose)
         shared = renderer.timer.medians_ms()
-        for (kernel, early_out), strategy in itertools.product(KERNELS.items(), STRATEGIES):
-            times = []
-            for _ in range(repeats):
+        configurations = list(itertools.product(KERNELS.items(), STRATEGIES))
+        times: dict = {c: [] for c in configurations}
+        shaded_by: dict = {}
+        for _ in range(repeats):  # round robin: a shared machine's changing load falls on all alike
+            for configuration in configurations:
+                (_, early_out), strategy = configuration
                 start = time.perf_counter()
-                shaded = renderer.light(gbuffer, background, model, pose, strategy, early_out)
-                times.append((time.perf_counter() - start) * 1e3)
-            light_ms = float(np.median(times))
+                shaded_by[configuration] = renderer.light(gbuffer, background, model, pose, strategy, early_out)
+                times[configuration].append((time.perf_counter() - start) * 1e3)
+        for configuration in configurations:
+            (kernel, _), strategy = configuration
+            shaded, light_ms = shaded_by[configuration], float(np.median(times[configuration]))
             per_kernel[kernel][strategy].append({
                 "coverage": gbuffer.coverage, "active_light_fraction": shaded.evaluated / (pixels * model.count),
                 "visibility_tests": shaded.visibility_tests, "light_ms": light_ms,
