@@ -7,9 +7,9 @@ hand to the pixels, over pixels x lights), ``visibility_tests`` (shadow-map look
 the virtual map for each pair inside the light's frustum, one of the real map for each pair
 that goes on), ``frame_ms`` (G-buffer + shadow maps + culling + shading) and
 ``light_ms`` (culling + shading, the part the strategies change). Times are medians of
-``repeats`` runs, the configurations taking turns; the G-buffer and shadow maps are shared by the strategies of a frame. The
-light model is static, so after the first frames no shadow map is stale;
-``shadow_slice_update_ms`` is what one slice of each kind costs when lights move.
+``repeats`` runs, the configurations taking turns; the G-buffer and shadow maps are shared by
+the strategies of a frame. The light model is static, so after the first frames no shadow map
+is stale; ``shadow_slice_update_ms`` is what one slice of each kind costs when lights move.
 
 The strategies run with the client's shading kernel (``frames``, with its early-outs) and with
 the thesis's shader (``thesis_kernel``: both shadow maps read at every pair facing the light,
