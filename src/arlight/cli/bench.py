@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 from pathlib import Path
 
 import typer
@@ -24,6 +25,7 @@ def bench(
         console.print(f"[red]error:[/red] unknown benchmark {name!r} (have {', '.join(BENCHES)})")
         raise typer.Exit(1)
     module = BENCHES[name]
+    logging.getLogger("arlight.eval").setLevel(logging.INFO)  # the benchmark's stages, as they start
     with console.status(f"running {name} (this takes minutes)"):
         figures = module.run(out)
     out.mkdir(parents=True, exist_ok=True)

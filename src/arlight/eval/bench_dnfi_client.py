@@ -20,6 +20,7 @@ the baseline of the thesis's 2.2x); each block has its own ``speedup_at_start`` 
 from __future__ import annotations
 
 import itertools
+import logging
 import time
 from pathlib import Path
 
@@ -43,6 +44,7 @@ from arlight.world.renderer import RenderSettings
 
 STRATEGIES = ("hemisphere", "npc", "tll")
 KERNELS = {"early_out": True, "thesis": False}  # shade()'s early_out
+log = logging.getLogger(__name__)
 
 
 def light_model(out: Path, lights: int, resolution: int = 512, spp: int = 32):
@@ -50,6 +52,7 @@ def light_model(out: Path, lights: int, resolution: int = 512, spp: int = 32):
     server and its intermediate atlases."""
     scene, base_dir = builtin_scene("cornell")
     rig = out / "cornell-rig"
+    log.info("the Cornell rig and the server's light model (renders cached after the first run)")
     simulate_fisheye_rig(scene, base_dir, rig, 1, resolution, render=RenderSettings(spp=spp))
     recording = read_rig(rig)
     server = LightServer.for_recording(recording, ServerSettings(vals=ValSettings(clusters=lights)))
@@ -71,6 +74,8 @@ def method_rmse(scene, base_dir, server, frame, lights: int, resolution: tuple[i
     camera = pinhole_for(*resolution, scene.view.fov_y_deg)
     pose = look_at(np.asarray(scene.view.position), np.asarray(scene.view.look_at))
     renderer = ClientRenderer(scene, base_dir, camera, ClientSettings(slices_per_frame=None))
+    log.info("figure 5.12: the path-traced truth at %d spp (cached after the first run)",
+             truth_spp)
     without, with_object, delta, delta_noise = renderer.world.render_difference(
         camera, pose, RenderSettings(spp=truth_spp, seed=5))
     model, _ = extract_vals(frame.atlas, frame.direct, ValSettings(clusters=lights))
@@ -106,7 +111,9 @@ def run(out: Path, frames: int = 8, resolution: tuple[int, int] = (960, 540), li
     # slice per frame would still be rendering them in the first frames, a cost both strategies
     # share and that ``shadow_slice_update_ms`` reports on its own)
     renderer.maps.update(model.positions, None)
-    for pose in poses:
+    for number, pose in enumerate(poses, 1):
+        log.info("frame %d of %d: %d culling configurations x %d repeats",
+                 number, len(poses), len(KERNELS) * len(STRATEGIES), repeats)
         renderer.timer = StepTimer()
         for _ in range(repeats):
             gbuffer, background = renderer.prepare(model, pose)

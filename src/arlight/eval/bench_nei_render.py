@@ -14,6 +14,7 @@ alike, and with the truth's remaining variance taken out: ``*_noise_corrected``)
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -44,6 +45,7 @@ from arlight.world.renderer import RealityRenderer, RenderSettings
 from arlight.world.trajectory import default_orbit, default_scan
 
 MITSUBA_SPP = (1, 2, 4, 8, 16, 32, 64)
+log = logging.getLogger(__name__)
 
 
 def simulate_office(out: Path, scan_frames: int, orbit_frames: int, resolution: tuple[int, int], spp: int):
@@ -139,6 +141,7 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
         spp: int = 16, truth_spp: int = 512, eval_frames: tuple[int, ...] = (52, 56), repeats: int = 2,
         progressive: tuple[int, ...] = (1, 4, 16)) -> dict:
     """Run the benchmark; returns the figures (also written to ``out/nei-render.json``)."""
+    log.info("the simulated office scan and its reconstruction (renders cached after the first run)")
     scene, base_dir, capture, truth, cloud = simulate_office(out, scan_frames, orbit_frames, resolution, spp)
     placed = scene.virtual_objects[0]
     mesh = load_scene_mesh(placed.mesh, base_dir)
@@ -146,6 +149,7 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
     device = MobileDevice(capture.camera, truth.settings)
     frames = {f.index: f for f in capture.frames() if f.index in eval_frames}
     poses = {i: truth.poses[i] for i in frames}
+    log.info("the path-traced truth of frames %s at %d spp (cached after the first run)", list(frames), truth_spp)
     truths = {i: augmentation_truth(scene, base_dir, capture.camera, poses[i], RenderSettings(spp=truth_spp, seed=99),
                                     device, truth.states[i]) for i in frames}
     gains0 = truth.states[0].gains()
@@ -159,15 +163,18 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
                 objects[key] = VirtualObject(mesh, placed.position, placed.scale, placed.rotate_y_deg,
                                              ObjectMaterial("lambert", albedo), quality.object_volume)
             settings = AugmentSettings(method=method, quality=quality, acquisition=acquisition)
+            log.info("%s/%s", method, name)
             entries[f"{method}/{name}"] = render_entry(cloud, capture.camera, objects[key], settings, frames, truths,
                                                        gains0, repeats)
     renderer = RealityRenderer(scene, base_dir, use_cache=False)
+    log.info("Mitsuba's differential rendering at increasing spp, for the equal-time comparison")
     curve = mitsuba_equal_time(renderer, capture.camera, poses, truths)
     for entry in entries.values():
         point = at_time(curve, entry["frame_ms"])
         entry["mitsuba_equal_time_spp"] = point["spp"]
         entry["mitsuba_equal_time_delta_rel_rmse"] = point["delta_rel_rmse"]
         entry["mitsuba_equal_time_delta_rel_rmse_noise_corrected"] = point["delta_rel_rmse_noise_corrected"]
+    log.info("the same methods from the true radiance")
     true_light = true_radiance_cloud(cloud, truth, capture.camera, range(scan_frames), gains0)
     with_true_radiance = {}
     for method in METHODS:  # the same renderers on the true radiance: what the capture costs
@@ -180,6 +187,7 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
     converging = []
     for passes in progressive:  # every evaluated frame: the errors' means, and each frame's
         settings = AugmentSettings(method="dit", quality=high, progressive=passes, acquisition=acquisition)
+        log.info("progressive dit/high, %d passes", passes)
         augmenter = Augmenter(cloud, capture.camera, objects[tuple(high.object_volume)], settings)
         per_frame, seconds = {}, []
         for index, frame in frames.items():
