@@ -245,6 +245,10 @@ def _light_pass(lanes, tile, radiance, depth, surfaces: dict, lights: _LightCons
             cos_i, cos_j = dr.dot(n, wi), -dr.dot(mi.Vector3f(*normal), wi)
             return wi, cos_i * cos_j / (dr.pi * r2 + area), in_range & (cos_i > 0) & (cos_j > 0)
 
+        def taken(falloff):
+            """The light a virtual shadow takes from a real pixel."""
+            return -shadow_strength * rho * mi.Vector3f(*intensity) * falloff
+
         if on_object or not early_out:  # the facing test first, then the maps
             wi, falloff, facing = geometry()
 
@@ -256,8 +260,7 @@ def _light_pass(lanes, tile, radiance, depth, surfaces: dict, lights: _LightCons
                 if on_object:  # lit by every VAL it faces and sees past both kinds of geometry
                     change = dr.select(visible & ~shadowed, reflectance(wi) * mi.Vector3f(*intensity) * falloff, 0.0)
                 else:
-                    change = dr.select(visible & shadowed, -shadow_strength * rho * mi.Vector3f(*intensity) * falloff,
-                                       0.0)
+                    change = dr.select(visible & shadowed, taken(falloff), 0.0)
                 return total + change, tests + 2 * mi.UInt32(read)
 
             return dr.if_stmt((total, tests), facing, lit, keep)
@@ -267,9 +270,7 @@ def _light_pass(lanes, tile, radiance, depth, surfaces: dict, lights: _LightCons
         def darkened(total, tests):
             wi, falloff, facing = geometry()
             lookup = facing & inside
-            light = rho * mi.Vector3f(*intensity) * falloff
-            return (total + dr.select(lookup & ~occluded(lights.real_maps, lz, texel, lookup),
-                                      -shadow_strength * light, 0.0),
+            return (total + dr.select(lookup & ~occluded(lights.real_maps, lz, texel, lookup), taken(falloff), 0.0),
                     tests + mi.UInt32(lookup))
 
         return dr.if_stmt((total, tests + mi.UInt32(inside)), shadowed, darkened, keep)
