@@ -1,10 +1,11 @@
 """Normals, the hash grid, splatting and push-pull against analytic geometry and brute force."""
 
 import numpy as np
+import pytest
 
 from arlight.core.cameras import PinholeCamera
 from arlight.core.pose import look_at
-from arlight.nei.hash_grid import HashGrid
+from arlight.nei.hash_grid import ORDER_CELL, HashGrid
 from arlight.nei.normals import NormalSettings, estimate_normals
 from arlight.nei.push_pull import push_pull
 from arlight.nei.splatting import splat
@@ -139,7 +140,8 @@ def test_samples_in_front_of_the_depth_image_are_removed():
     np.testing.assert_allclose(grid.cloud().positions, points[2:])
 
 
-def test_splat_keeps_the_nearest_surface(rng):
+@pytest.mark.parametrize("spatially_ordered", [False, True])
+def test_splat_keeps_the_nearest_surface(rng, spatially_ordered):
     grid = HashGrid(capacity=1 << 18)
     pose = look_at([0, 0, 0], [0, 0, 1], up=(0, -1, 0))  # the camera frame is the world frame here
     for z, value in ((2.0, 0.2), (3.0, 0.9)):
@@ -155,7 +157,7 @@ def test_splat_keeps_the_nearest_surface(rng):
         pixels = np.round(pixels).astype(int)
         inside = (pixels >= 0).all(1) & (pixels[:, 0] < 160) & (pixels[:, 1] < 120)
         layers[z] = pixels[inside]
-    buffer = splat(CAMERA, pose, grid)
+    buffer = splat(CAMERA, pose, grid.samples(spatially_ordered))
     near = np.zeros((120, 160), bool)
     near[layers[2.0][:, 1], layers[2.0][:, 0]] = True
     np.testing.assert_allclose(buffer.depth[near], 2.0, atol=1e-5)  # the far layer never wins over the near
@@ -165,6 +167,32 @@ def test_splat_keeps_the_nearest_surface(rng):
     np.testing.assert_allclose(buffer.depth[only_far], 3.0, atol=1e-5)
     assert not buffer.coverage[~near & ~np.isin(np.arange(120 * 160).reshape(120, 160),
                                                  layers[3.0][:, 1] * 160 + layers[3.0][:, 0])].any()
+
+
+def test_grid_samples_follow_changes_in_either_order(rng):
+    """The compacted samples are cached, but an addition or removal shows in them; spatial
+    ordering permutes the same samples so that each ORDER_CELL cell's are contiguous."""
+    grid = HashGrid(capacity=1 << 16)
+    points = rng.uniform(-1, 1, (500, 3)).astype(np.float32)
+    grid.add(points[:300], points[:300], points[:300], np.ones(300, np.float32))
+
+    def rows(ordered):
+        return np.asarray(grid.samples(ordered).positions).T
+
+    def as_set(array):
+        return array[np.lexsort(array.T)]
+
+    first = rows(False)
+    assert len(first) == len(grid)
+    np.testing.assert_array_equal(as_set(rows(True)), as_set(first))
+    cells = np.floor((rows(True) - rows(True).min(axis=0)) / ORDER_CELL).astype(int)
+    runs = 1 + np.count_nonzero(np.any(np.diff(cells, axis=0) != 0, axis=1))
+    assert runs == len(np.unique(cells, axis=0))  # each cell one contiguous run
+    grid.add(points[300:], points[300:], points[300:], np.ones(200, np.float32))
+    assert len(rows(True)) == len(rows(False)) == len(grid) > len(first)
+    pose = look_at([0, 0, -5], [0, 0, 0], up=(0, -1, 0))
+    removed = grid.remove_in_front(CAMERA, pose, np.full((120, 160), 5.0, np.float32), margin=0.05)
+    assert removed > 0 and len(rows(True)) == len(grid)
 
 
 def test_push_pull_fills_holes_from_neighbours(rng):

@@ -108,6 +108,9 @@ class AcquisitionPipeline:
         self.camera, self.settings = camera, settings
         self.gcamera = camera.scaled(*settings.gbuffer)
         self.grid = HashGrid(settings.capacity, settings.cell_size)
+        # splat spatially ordered samples: it pays only where the grid stays the same from frame
+        # to frame (augmentation), since every change costs a sort (HashGrid.samples)
+        self.spatially_ordered = False
         self.compensator = ColourCompensator(settings.compensation)
         self.timer = timer or StepTimer()
         self.last_corrected: np.ndarray | None = None  # the latest frame in reference space, G-buffer size
@@ -138,7 +141,7 @@ class AcquisitionPipeline:
             linear = cv2.resize(full, s.gbuffer, interpolation=cv2.INTER_AREA)
             small = selection_input(frame.colour_ldr, full, s.gbuffer, s.reference_blur, s.gamma)
         with t.step("gbuffer_splat"):
-            buffer = splat(self.gcamera, frame.world_from_camera, self.grid)
+            buffer = splat(self.gcamera, frame.world_from_camera, self.grid.samples(self.spatially_ordered))
         with t.step("push_pull"):
             filled = buffer.filled()
         with t.step("update_ct"):

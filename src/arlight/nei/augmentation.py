@@ -92,6 +92,7 @@ class Augmenter:
         self.timer = timer or StepTimer()
         self.pipeline = AcquisitionPipeline(camera, settings.acquisition, self.timer)
         self.pipeline.grid = HashGrid.from_cloud(cloud, cell_size=settings.acquisition.cell_size)
+        self.pipeline.spatially_ordered = True  # the cloud stays as it is
         self.pipeline.compensator.start_from(np.eye(3))
         self.gcamera = self.pipeline.gcamera
         with self.timer.step("build_representation"):

@@ -79,8 +79,9 @@ class DistanceImpostor:
         radiance = np.zeros((6, resolution, resolution, 3), np.float32)
         distance = np.zeros((6, resolution, resolution), np.float32)
         coverage = np.zeros((6, resolution, resolution), bool)
+        samples = grid.samples(spatially_ordered=True)
         for face in range(6):
-            raw = splat(camera, face_pose(face, centre), grid, footprints=True)
+            raw = splat(camera, face_pose(face, centre), samples, footprints=True)
             coverage[face] = raw.coverage
             if raw.coverage.any():
                 filled = raw.filled()

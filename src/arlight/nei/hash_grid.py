@@ -17,6 +17,8 @@ the host, where the insertion decisions of a few thousand samples a frame are ch
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from arlight.core.backend import mitsuba
@@ -25,6 +27,23 @@ from arlight.core.pointcloud_io import PointCloud
 from arlight.nei.device_projection import project_to_pixels
 
 _PRIMES = np.array([73856093, 19349663, 83492791], np.int64)  # Teschner et al. 2003 spatial hash
+ORDER_CELL = 0.05  # metres: the cells that spatially ordered samples are sorted by
+
+
+@dataclass(frozen=True)
+class GridSamples:
+    """The stored samples, compacted: positions (mi.Point3f), normals (mi.Vector3f), radiance
+    (mi.Color3f), N lanes each; cell_size: metres of the grid's cells."""
+
+    positions: object
+    normals: object
+    radiance: object
+    cell_size: float
+
+    def __len__(self) -> int:
+        import drjit as dr
+
+        return dr.width(self.positions.x)
 
 
 class HashGrid:
@@ -49,6 +68,7 @@ class HashGrid:
         self.collisions = np.zeros(capacity, np.int32)
         self._rng = np.random.default_rng(seed)
         self._index = None  # compacted occupied slots, valid until the next add or removal
+        self._samples: dict[bool, GridSamples] = {}  # likewise, by spatial ordering
 
     @classmethod
     def from_cloud(cls, cloud: PointCloud, capacity: int = 1 << 22, cell_size: float = 0.005) -> "HashGrid":
@@ -95,8 +115,37 @@ class HashGrid:
         dr.eval(self.positions, self.normals, self.radiance, self.confidence, self.occupied)
         self._occupied[slots[accept]] = True
         self._clipped[slots[accept]] = clipped[accept]
-        self._index = None
+        self._changed()
         return int(accept.sum())
+
+    def _changed(self) -> None:
+        self._index = None
+        self._samples.clear()
+
+    def samples(self, spatially_ordered: bool = False) -> GridSamples:
+        """The stored samples, compacted (cached between changes).
+
+        spatially_ordered: sorted by the ORDER_CELL cell they lie in, so that neighbouring lanes
+        are neighbours in space. Splatting then scatters neighbouring lanes to neighbouring
+        pixels: on the office's 720k samples into a 320x180 G-buffer, 72 ms in slot order
+        (random: the hash scatters the samples), 21 ms ordered (2-core Xeon, LLVM). The sort
+        (about 50 ms there) pays where the grid stays the same over frames, as in augmentation.
+        """
+        import drjit as dr
+
+        mi = mitsuba()
+        if spatially_ordered not in self._samples:
+            index = self.occupied_indices()
+            if spatially_ordered and dr.width(index):
+                positions = np.asarray(dr.gather(mi.Point3f, self.positions, index)).T
+                cells = np.floor((positions - positions.min(axis=0)) / ORDER_CELL).astype(np.int64)
+                extent = cells.max(axis=0) + 1
+                order = np.argsort((cells[:, 2] * extent[1] + cells[:, 1]) * extent[0] + cells[:, 0], kind="stable")
+                index = dr.gather(mi.UInt32, index, mi.UInt32(order.astype(np.uint32)))
+            arrays = self.gather(index)
+            dr.eval(arrays)
+            self._samples[spatially_ordered] = GridSamples(*arrays, self.cell_size)
+        return self._samples[spatially_ordered]
 
     def occupied_indices(self):
         """Slots holding a sample, as a Dr.Jit UInt32 array (cached between changes)."""
@@ -130,7 +179,7 @@ class HashGrid:
         remove = inside & (measured > 0) & (z < measured - margin)
         dr.scatter(self.occupied, False, index, remove)
         dr.eval(self.occupied)
-        self._index = None
+        self._changed()
         removed = np.asarray(index)[np.asarray(remove)]
         self._occupied[removed] = False
         self._clipped[removed] = False
@@ -146,7 +195,8 @@ class HashGrid:
         if dr.width(index) == 0:
             empty = np.zeros((0, 3), np.float32)
             return PointCloud(empty, empty.copy(), empty.copy(), np.zeros(0, np.float32))
-        positions, normals, radiance = self.gather(index)
+        samples = self.samples()
+        positions, normals, radiance = samples.positions, samples.normals, samples.radiance
         confidence = dr.gather(mi.Float, self.confidence, index)
         return PointCloud(np.asarray(positions).T.copy(), np.asarray(normals).T.copy(), np.asarray(radiance).T.copy(),
                           np.asarray(confidence).copy())

@@ -22,7 +22,7 @@ import numpy as np
 from arlight.core.backend import mitsuba
 from arlight.core.cameras import PinholeCamera
 from arlight.nei.device_projection import project_to_columns_rows, project_to_pixels
-from arlight.nei.hash_grid import HashGrid
+from arlight.nei.hash_grid import GridSamples
 from arlight.nei.push_pull import push_pull
 
 
@@ -52,9 +52,10 @@ MAX_FOOTPRINT = 8  # pixels: the largest half-width of a sample's square footpri
 FOOTPRINT_DEPTH = 2.0  # cells: a footprint hides only samples this far behind its sample
 
 
-def splat(camera: PinholeCamera, world_from_camera: np.ndarray, grid: HashGrid,
+def splat(camera: PinholeCamera, world_from_camera: np.ndarray, samples: GridSamples,
           depth_tolerance: float = 0.02, footprints: bool = False) -> SplatBuffer:
-    """Splat the grid's samples into ``camera`` at ``world_from_camera``.
+    """Splat a grid's ``samples`` into ``camera`` at ``world_from_camera`` (spatially ordered
+    samples splat about 3x faster: see :meth:`~arlight.nei.hash_grid.HashGrid.samples`).
 
     depth_tolerance: relative depth band behind the nearest sample whose samples are averaged;
     footprints: each sample's depth also covers the pixels of its grid cell (a square of
@@ -65,16 +66,15 @@ def splat(camera: PinholeCamera, world_from_camera: np.ndarray, grid: HashGrid,
     import drjit as dr
 
     h, w = camera.height, camera.width
-    index = grid.occupied_indices()
-    if dr.width(index) == 0:
+    if len(samples) == 0:
         return SplatBuffer(np.zeros((h, w), np.float32), np.zeros((h, w, 3), np.float32),
                            np.zeros((h, w, 3), np.float32), np.zeros((h, w), bool))
-    positions, normals, radiance = grid.gather(index)
+    positions, normals, radiance = samples.positions, samples.normals, samples.radiance
     pixel, z, inside = project_to_pixels(camera, world_from_camera, positions)
     nearest = dr.full(mi.Float, np.inf, h * w)
     dr.scatter_reduce(dr.ReduceOp.Min, nearest, z, pixel, inside)
     if footprints:
-        _splat_footprints(nearest, camera, world_from_camera, positions, grid.cell_size)
+        _splat_footprints(nearest, camera, world_from_camera, positions, samples.cell_size)
     front = inside & (z <= dr.gather(mi.Float, nearest, pixel, inside) * (1.0 + depth_tolerance))
     sums = dr.zeros(mi.Float, h * w * 7)
     base = pixel * 7
