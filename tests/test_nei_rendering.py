@@ -81,6 +81,30 @@ def test_impostor_texels_follow_the_cubemap_convention(room):
     np.testing.assert_array_equal(np.asarray(index), face * 256 * 256 + row * 256 + column)
 
 
+def test_impostor_radiance_blends_the_two_mip_levels_around_a_cone(room):
+    """radiance_towards at a continuous level is the linear blend of the texels that the cube-map
+    convention picks on the two levels around it (each level's own resolution), by host lookup."""
+    _, impostor, _ = room
+    rng = np.random.default_rng(4)
+    directions = rng.normal(size=(3000, 3))
+    levels = rng.uniform(0.0, len(impostor.radiance) - 1, 3000)
+    levels[:300] = np.floor(levels[:300])  # whole levels, the coarsest included
+    levels[:10] = len(impostor.radiance) - 1
+    got = device_arrays.host(impostor.radiance_towards(device_arrays.vectors(directions), device_arrays.floats(levels)))
+
+    def on_level(level):
+        faces = [impostor.radiance[int(k)] for k in level]
+        texels = [cubemap.direction_to_texel(d[None], f.shape[1]) for d, f in zip(directions, faces)]
+        return np.array([f[t[0][0], t[1][0], t[2][0]] for f, t in zip(faces, texels)])
+
+    low = np.floor(levels)
+    high = np.minimum(low + 1, len(impostor.radiance) - 1)
+    weight = (levels - low)[:, None]
+    expected = (1 - weight) * on_level(low) + weight * on_level(high)
+    assert np.ptp(expected) > 0.1  # the room's walls differ
+    np.testing.assert_allclose(got, expected, rtol=1e-4, atol=1e-5)
+
+
 def test_queries_find_the_walls_of_a_box_room(room):
     cloud, impostor, centre = room
     origins, directions = random_rays(20000, centre, 0.5)

@@ -96,13 +96,17 @@ class DistanceImpostor:
         return self.distance.shape[1]
 
     def _device(self):
+        """The radiance mips one after the other (level l's texels start at 8 (R^2 - (R >> l)^2),
+        the texels of the finer levels) and the distances, as device arrays."""
         mi = mitsuba()
         if getattr(self, "_arrays", None) is None:
-            self._arrays = ([mi.Float(level.ravel()) for level in self.radiance], mi.Float(self.distance.ravel()))
+            self._arrays = (mi.Float(np.concatenate([level.ravel() for level in self.radiance])),
+                            mi.Float(self.distance.ravel()))
         return self._arrays
 
-    def _texel(self, directions, resolution: int):
-        """Linear texel index ``face R^2 + row R + column`` of directions (mi.Vector3f) on an R x R level."""
+    def _texel(self, directions, resolution):
+        """Linear texel index ``face R^2 + row R + column`` of directions (mi.Vector3f) on an R x R
+        level; ``resolution`` an int or a mi.UInt32 per lane."""
         mi = mitsuba()
         import drjit as dr
 
@@ -116,8 +120,10 @@ class DistanceImpostor:
         major = dr.maximum(dr.select(is_x, ax, dr.select(is_y, ay, az)), 1e-12)
         s_num = dr.select(is_x, dr.select(d.x < 0, d.z, -d.z), dr.select(is_y, d.x, dr.select(d.z < 0, -d.x, d.x)))
         t_num = dr.select(is_y, dr.select(d.y < 0, -d.z, d.z), -d.y)
-        column = dr.clip(mi.Int32(dr.floor((s_num / major + 1.0) * 0.5 * resolution)), 0, resolution - 1)
-        row = dr.clip(mi.Int32(dr.floor((t_num / major + 1.0) * 0.5 * resolution)), 0, resolution - 1)
+        size, last = mi.Float(resolution), mi.Int32(resolution) - 1
+        column = dr.clip(mi.Int32(dr.floor((s_num / major + 1.0) * 0.5 * size)), 0, last)
+        row = dr.clip(mi.Int32(dr.floor((t_num / major + 1.0) * 0.5 * size)), 0, last)
+        resolution = mi.UInt32(resolution)
         return face * (resolution * resolution) + mi.UInt32(row) * resolution + mi.UInt32(column)
 
     def distance_towards(self, directions):
@@ -147,17 +153,19 @@ class DistanceImpostor:
 
     def radiance_towards(self, directions, level):
         """Radiance (mi.Color3f) in directions (mi.Vector3f) at continuous mip ``level`` (mi.Float):
-        nearest texel within a level, linear between levels."""
+        nearest texel within a level, linear between levels. Two texels a lane: masking the
+        gathers of the levels a lane does not read saved nothing on a CPU."""
         mi = mitsuba()
         import drjit as dr
 
         levels, _ = self._device()
+        finest = self.resolution
         low = mi.UInt32(dr.floor(level))
+        high = dr.minimum(low + 1, len(self.radiance) - 1)
         weight = level - mi.Float(low)
-        result = dr.zeros(mi.Color3f, dr.width(directions))
-        for index, data in enumerate(levels):
-            resolution = self.resolution >> index
-            share = dr.select(low == index, 1.0 - weight, dr.select(low + 1 == index, weight, 0.0))
-            value = dr.gather(mi.Color3f, data, self._texel(directions, resolution), share > 0)
-            result += value * share
-        return result
+
+        def texel(at):
+            resolution = mi.UInt32(finest) >> at
+            return 8 * (finest * finest - resolution * resolution) + self._texel(directions, resolution)
+
+        return dr.lerp(dr.gather(mi.Color3f, levels, texel(low)), dr.gather(mi.Color3f, levels, texel(high)), weight)
