@@ -6,6 +6,7 @@ unbiasedness."""
 import numpy as np
 import pytest
 import trimesh
+from scipy import stats
 
 from arlight.core import cubemap, device_arrays
 from arlight.core.backend import mitsuba
@@ -21,7 +22,7 @@ from arlight.nei.impostor_tracing import ImpostorTracer
 from arlight.nei.material_estimation import estimate_reflectance
 from arlight.nei.object_shading import shade_object
 from arlight.nei.scene_volume import SceneVolume
-from arlight.nei.surface_sampling import surface_cones
+from arlight.nei.surface_sampling import lane_rng, surface_cones
 from arlight.nei.virtual_object import PrimaryHits, VirtualObject
 
 ROOM = np.array([4.0, 3.0, 5.0])
@@ -245,6 +246,20 @@ def test_material_estimation_recovers_albedo_in_a_white_furnace():
     for query, tolerance in ((ImpostorTracer(impostor), 0.01), (VoxelConeTracer(SceneVolume.build(cloud, 128)), 0.06)):
         rho = estimate_reflectance(positions, normals, albedo * 2.0, query, 64)
         np.testing.assert_allclose(rho, albedo, rtol=tolerance)
+
+
+def test_lane_streams_are_independent_of_their_neighbours_and_of_the_next_seed():
+    """Neighbouring lanes' first numbers, as pairs, fill the unit square uniformly (chi^2 of a
+    10 x 10 histogram of 50k pairs), and seeds 5 and 6 give uncorrelated numbers (each of the
+    first four draws, within 4.5 standard errors over 100k lanes). PCG32 seeded with the seed as
+    state and the lane as stream fails both (chi^2 204, correlation -0.026)."""
+    lanes = 100_000
+    draws = {seed: np.stack([np.asarray(rng.next_float32()) for rng in [lane_rng(lanes, seed)] for _ in range(4)])
+             for seed in (5, 6)}
+    counts, _, _ = np.histogram2d(draws[5][0, 0::2], draws[5][0, 1::2], bins=10, range=[[0, 1], [0, 1]])
+    assert stats.chisquare(counts.ravel()).pvalue > 1e-3
+    for k in range(4):
+        assert abs(np.corrcoef(draws[5][k], draws[6][k])[0, 1]) < 4.5 / np.sqrt(lanes)
 
 
 @pytest.mark.parametrize("horizon", [None, 1.0, 0.5])

@@ -106,15 +106,17 @@ class Augmenter:
                 self.material_environment = tracer
         self._rays = self.gcamera.unproject(pixel_grid(self.gcamera.width, self.gcamera.height))
 
-    def render(self, frame: Frame) -> AugmentedFrame:
-        """Augment one frame; its steps are timed into :attr:`timer`, once per frame each."""
+    def render(self, frame: Frame, seed: int = 0) -> AugmentedFrame:
+        """Augment one frame; its steps are timed into :attr:`timer`, once per frame each. Each
+        frame draws its own random streams; ``seed`` picks another set of them (the same frame
+        and seed give the same picture)."""
         frame_timer = self.pipeline.timer = StepTimer()
         try:
-            return self._render(frame, frame_timer)
+            return self._render(frame, seed, frame_timer)
         finally:
             self.timer.add_totals(frame_timer)
 
-    def _render(self, frame: Frame, t: StepTimer) -> AugmentedFrame:
+    def _render(self, frame: Frame, seed: int, t: StepTimer) -> AugmentedFrame:
         s, q = self.settings, self.settings.quality
         compensation, gbuffer, _, _, corrected = self.pipeline.compensate(frame)
         h, w = gbuffer.depth.shape
@@ -125,32 +127,33 @@ class Augmenter:
         normals = gbuffer.normal.reshape(-1, 3).astype(np.float64)
         normals = np.where(np.sum(normals * rays, axis=1, keepdims=True) > 0, -normals, normals)
         observed = corrected.reshape(-1, 3)
-        rng = np.random.default_rng(frame.index)
+        rng = np.random.default_rng((frame.index, seed))
         object_sum, coverage_sum = np.zeros((h * w, 3)), np.zeros(h * w)
         delta_sum, background_passes = np.zeros((h * w, 3)), np.zeros(h * w)
         reflectance = np.full((h * w, 3), np.nan)
+        streams = (seed * 7919 + frame.index) * 1009
         for sweep in range(s.progressive):
-            seed = (frame.index * 1009 + sweep) * 4
+            base = (streams + sweep) * 4
             jitter = (0.0, 0.0) if s.progressive == 1 else tuple(rng.uniform(-0.5, 0.5, 2))
             with t.step("render_object"):
                 hits = self.obj.primary(self.gcamera, pose, gbuffer.depth, jitter)
                 mask = hits.mask.ravel()
                 object_sum[mask] += shade_object(self.obj, hits, self.environment, q.object_samples, q.self_shadow,
-                                                 seed)
+                                                 base)
                 coverage_sum += mask
             background = np.flatnonzero(~mask & (depth > 0))
             with t.step("differential_background"):
                 plan = DifferentialPlan.draw(positions[background], normals[background], self.obj.volume,
-                                             q.differential_samples, q.cache, seed + 1, s.offset,
+                                             q.differential_samples, q.cache, base + 1, s.offset,
                                              self.environment.horizon)
             affected = plan.affected
             with t.step("material_estimation"):
                 rho = np.zeros((len(background), 3))
                 rho[affected] = estimate_reflectance(positions[background][affected], normals[background][affected],
                                                      observed[background][affected], self.material_environment,
-                                                     q.material_samples, seed + 2, s.offset)
+                                                     q.material_samples, base + 2, s.offset)
             with t.step("differential_background"):
-                delta_sum[background] += plan.trace(rho, self.obj.volume, self.environment, seed + 3)
+                delta_sum[background] += plan.trace(rho, self.obj.volume, self.environment, base + 3)
                 background_passes[background] += 1
             reflectance[background[affected]] = rho[affected]
         with t.step("compose"):

@@ -29,14 +29,14 @@ from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
 from arlight.nei.environment_query import EnvironmentQuery
 from arlight.nei.object_volume import ObjectVolume
-from arlight.nei.surface_sampling import surface_cones
+from arlight.nei.surface_sampling import lane_rng, surface_cone
 
 
 @dataclass
 class DifferentialPlan:
-    """The candidates of P surface points: origins, directions, solid angles (device, P N lanes);
-    hits ``(P,)`` int, |H| per point; chosen: lanes to trace (int64, sorted), at most ``cache``
-    per point."""
+    """The traced candidates of P surface points: hits ``(P,)`` int, |H| per point; origins
+    (device, P lanes); directions and solid angles (device, ``cache`` slots per point, the
+    first min(|H|, cache) of each filled in drawing order)."""
 
     samples: int
     cache: int
@@ -44,27 +44,41 @@ class DifferentialPlan:
     directions: object
     solid_angle: object
     hits: np.ndarray
-    chosen: np.ndarray
 
     @classmethod
     def draw(cls, positions: np.ndarray, normals: np.ndarray, volume: ObjectVolume, samples: int, cache: int,
              seed: int = 0, offset: float = 0.01, horizon: float | None = None) -> "DifferentialPlan":
-        """Draw ``samples`` candidates per point (positions, unit normals ``(P, 3)``) and select the
+        """Draw ``samples`` candidates per point (positions, unit normals ``(P, 3)``) and keep the
         traced ones; ``cache`` >= ``samples`` traces every hit (the plain estimator of eq. 7.8);
-        horizon: the environment's (:func:`~arlight.nei.surface_sampling.surface_cones`)."""
+        horizon: the environment's (:func:`~arlight.nei.surface_sampling.surface_cone`).
+
+        One lane per point loops over its candidates and stores the hits it keeps: a lane per
+        candidate (P N lanes, 900k on the office) gathered its point's position and normal and
+        sent every box test to the host to choose from."""
         import drjit as dr
 
+        mi = mitsuba()
         count = len(positions)
         if count == 0:
-            empty = np.zeros(0, np.int64)
-            return cls(samples, cache, None, None, None, empty, empty)
-        origins, directions, solid_angle = surface_cones(positions, normals, samples, seed, offset, horizon)
-        _, _, in_box = volume.box_interval(origins, directions)
-        dr.eval(origins, directions, solid_angle, in_box)
-        box = np.asarray(in_box).reshape(count, samples)
-        rank = np.cumsum(box, axis=1)
-        chosen = np.flatnonzero(box & (rank <= cache))
-        return cls(samples, cache, origins, directions, solid_angle, box.sum(axis=1), chosen)
+            return cls(samples, cache, None, None, None, np.zeros(0, np.int64))
+        n = device_arrays.vectors(normals)
+        origins = device_arrays.points(positions) + n * offset
+        directions, solid_angle = dr.zeros(mi.Vector3f, count * cache), dr.zeros(mi.Float, count * cache)
+        first = dr.arange(mi.UInt32, count) * cache
+
+        def body(k, hits, rng):
+            w, cone = surface_cone(n, rng, samples, horizon)
+            _, _, in_box = volume.box_interval(origins, w)
+            kept = in_box & (hits < cache)
+            dr.scatter(directions, w, first + hits, kept)
+            dr.scatter(solid_angle, cone, first + hits, kept)
+            return k + 1, dr.select(in_box, hits + 1, hits), rng
+
+        _, hits, _ = dr.while_loop((mi.UInt32(0), dr.zeros(mi.UInt32, count), lane_rng(count, seed)),
+                                   lambda k, hits, rng: k < samples, body, labels=("k", "hits", "rng"),
+                                   label="differential candidates")
+        dr.eval(origins, directions, solid_angle, hits)
+        return cls(samples, cache, origins, directions, solid_angle, np.asarray(hits).astype(np.int64))
 
     @property
     def affected(self) -> np.ndarray:
@@ -80,10 +94,14 @@ class DifferentialPlan:
         mi = mitsuba()
         count = len(self.hits)
         delta = np.zeros((count, 3))
-        if len(self.chosen) == 0:
+        traced = np.minimum(self.hits, self.cache)
+        if not traced.any():
             return delta
-        index = device_arrays.uints(self.chosen)
-        o, w, cone = (device_arrays.take(a, index) for a in (self.origins, self.directions, self.solid_angle))
+        owner = np.repeat(np.arange(count), traced)
+        slot = owner * self.cache + np.arange(len(owner)) - np.repeat(np.cumsum(traced) - traced, traced)
+        o = device_arrays.take(self.origins, device_arrays.uints(owner))
+        index = device_arrays.uints(slot)
+        w, cone = device_arrays.take(self.directions, index), device_arrays.take(self.solid_angle, index)
         # the object blocks the cone's axis as a ray: the widest cones' "largest occupancy along
         # the way" is exact only for convex objects and left the Bunny's shadow 25 % too weak
         ray = dr.zeros(mi.Float, dr.width(w))
@@ -99,8 +117,6 @@ class DifferentialPlan:
             visible, hidden = 1.0, real.radiance
         change = (1.0 - hit.transmittance) * visible * (hit.bounce(environment, volume.voxel, seed, volume) - hidden)
         per_lane = device_arrays.host(change)
-        owner = self.chosen // self.samples
         sums = np.stack([np.bincount(owner, per_lane[:, c], minlength=count) for c in range(3)], axis=1)
-        traced = np.minimum(self.hits, self.cache)
         weight = np.where(traced > 0, self.hits / np.maximum(traced, 1), 0.0)
         return reflectance * sums * (weight / self.samples)[:, None]

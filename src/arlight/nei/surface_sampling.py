@@ -12,12 +12,18 @@ from arlight.nei.environment_query import cone_solid_angle
 
 
 def lane_rng(lanes: int, seed: int):
-    """A PCG32 generator with an independent stream per lane (mi.PCG32 of width ``lanes``). The
-    seed is opaque: a literal would be compiled into the kernel, and each new seed recompile it."""
+    """A PCG32 generator with an independent stream per lane (mi.PCG32 of width ``lanes``): the
+    state and stream of each come from hashing (seed, lane) with TEA, as Mitsuba's independent
+    sampler seeds its lanes. PCG32 seeded with the seed itself and the lane as stream gave
+    neighbouring lanes and consecutive seeds related sequences: pairs of neighbouring lanes'
+    first numbers failed a 10 x 10 uniformity test (chi^2 204 for 99 degrees of freedom; TEA 115),
+    and the 4th numbers of seeds 5 and 6 correlated by -0.026 over 100k lanes. The seed is
+    opaque: a literal would be compiled into the kernel, and each new seed recompile it."""
     mi = mitsuba()
     import drjit as dr
 
-    return mi.PCG32(lanes, dr.opaque(mi.UInt64, seed), dr.arange(mi.UInt64, lanes))
+    state, stream = mi.sample_tea_32(dr.opaque(mi.UInt32, seed), dr.arange(mi.UInt32, lanes))
+    return mi.PCG32(lanes, mi.UInt64(state), mi.UInt64(stream))
 
 
 def cosine_directions(normals, rng):
@@ -48,9 +54,18 @@ def surface_cones(positions: np.ndarray, normals: np.ndarray, samples: int, seed
     owner = dr.arange(mi.UInt32, lanes) // samples
     n = dr.gather(mi.Vector3f, device_arrays.vectors(normals), owner)
     origins = dr.gather(mi.Point3f, device_arrays.points(positions), owner) + n * offset
-    directions, pdf = cosine_directions(n, lane_rng(lanes, seed))
+    directions, solid_angle = surface_cone(n, lane_rng(lanes, seed), samples, horizon)
+    return origins, directions, solid_angle
+
+
+def surface_cone(normals, rng, samples: int, horizon: float | None = None):
+    """One cone of :func:`surface_cones` per lane around unit ``normals`` (mi.Vector3f), drawn
+    from ``rng``: (directions mi.Vector3f, solid angles mi.Float)."""
+    import drjit as dr
+
+    directions, pdf = cosine_directions(normals, rng)
     solid_angle = cone_solid_angle(pdf, samples)
     if horizon is not None:
-        elevation = dr.asin(dr.clip(dr.dot(n, directions), 0.0, 1.0))
+        elevation = dr.asin(dr.clip(dr.dot(normals, directions), 0.0, 1.0))
         solid_angle = dr.minimum(solid_angle, 2.0 * dr.pi * (1.0 - dr.cos(horizon * elevation)))
-    return origins, directions, solid_angle
+    return directions, solid_angle
