@@ -10,9 +10,11 @@ from scipy import stats
 
 from arlight.core import cubemap, device_arrays
 from arlight.core.backend import mitsuba
+from arlight.core.cameras import PinholeCamera, camera_rays, pixel_grid
 from arlight.core.materials import ObjectMaterial
 from arlight.core.mesh import TriangleMesh
 from arlight.core.pointcloud_io import PointCloud
+from arlight.core.pose import invert, look_at
 from arlight.nei.cone_tracing import VoxelConeTracer
 from arlight.nei.differential_background import DifferentialPlan
 from arlight.nei.distance_impostor import DistanceImpostor
@@ -213,6 +215,38 @@ def test_queries_hide_the_object_from_points_the_centre_does_not_see(method):
 
 def sphere_mesh(radius: float, subdivisions: int = 3) -> TriangleMesh:
     return TriangleMesh.from_trimesh(trimesh.creation.icosphere(subdivisions, radius))
+
+
+def nearest_triangle_hits(origins: np.ndarray, directions: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Brute force (Moller-Trumbore, every ray against every triangle): the nearest hit's t, inf if none."""
+    a, e1, e2 = triangles[:, 0], triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0]
+    p = np.cross(directions[:, None], e2[None])
+    det = np.sum(e1[None] * p, axis=2)
+    inverse = 1.0 / np.where(np.abs(det) > 1e-12, det, np.inf)
+    s = origins[:, None] - a[None]
+    q = np.cross(s, e1[None])
+    u, v = np.sum(s * p, axis=2) * inverse, np.sum(directions[:, None] * q, axis=2) * inverse
+    t = np.sum(e2[None] * q, axis=2) * inverse
+    return np.where((u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0), t, np.inf).min(axis=1)
+
+
+@pytest.mark.parametrize("eye", [(0.0, 0.3, 2.0), (0.8, 0.3, 0.6), (0.05, 0.3, 0.25), (3.0, 0.3, 0.0)])
+def test_primary_visibility_matches_brute_force_ray_casting(eye):
+    """The object's pixels (jittered centres, hidden where the real depth is nearer) are those
+    whose rays meet one of its triangles before the real surface, by brute force over every
+    pixel and triangle: near the object, far, at an image border, and from inside its box."""
+    obj = VirtualObject(sphere_mesh(0.3, 2), [0.0, 0.0, 0.0])
+    camera, jitter = PinholeCamera(80, 60, 70.0, 70.0, 39.5, 29.5), (0.3, -0.2)
+    pose = look_at(eye, [0.4, 0.3, 0.0], up=(0, -1, 0))
+    origins, directions, _ = camera_rays(camera, pose, pixel_grid(80, 60) + jitter)
+    t = nearest_triangle_hits(origins, directions, obj.world_mesh.to_trimesh().triangles)
+    z = t * (directions @ invert(pose)[2, :3])
+    real = np.where(np.arange(80) < 40, 0.0, np.median(z[np.isfinite(z)]))[None].repeat(60, 0)
+    hits = obj.primary(camera, pose, real, jitter)
+    expected = np.isfinite(t) & ((real.ravel() <= 0) | (z < real.ravel()))
+    assert expected.any()
+    np.testing.assert_array_equal(hits.mask.ravel(), expected)
+    np.testing.assert_allclose(hits.position, origins[expected] + directions[expected] * t[expected, None], atol=1e-4)
 
 
 def test_solid_voxelisation_has_the_sphere_volume_even_with_a_hole():

@@ -117,7 +117,9 @@ def mean_errors(errors: list[dict]) -> dict:
 
 def render_entry(cloud, camera, obj, settings: AugmentSettings, frames: dict, truths: dict, gains0,
                  repeats: int) -> dict:
-    """Time one method and preset over ``frames`` (after a warm-up pass) and measure its errors."""
+    """Time one method and preset over ``frames`` (after a warm-up pass) and measure its errors:
+    each repeat renders with another seed, and the errors are means over frames and seeds (the
+    seeds' own means in ``delta_rel_rmse_per_seed``: one seed's figure moves by a few points)."""
     augmenter = Augmenter(cloud, camera, obj, settings)
     build_ms = augmenter.timer.medians_ms()["build_representation"]
     first = time.perf_counter()
@@ -125,20 +127,22 @@ def render_entry(cloud, camera, obj, settings: AugmentSettings, frames: dict, tr
         augmenter.render(frame)
     warm_up_ms = (time.perf_counter() - first) * 1e3 / len(frames)
     augmenter.timer = StepTimer()
-    errors = []
-    for repeat in range(repeats):
+    per_seed = []
+    for seed in range(repeats):
+        errors = []
         for index, frame in frames.items():
-            result = augmenter.render(frame)
-            if repeat == 0:
-                errors.append(augmentation_errors(result.delta, result.augmented_reference, truths[index], gains0))
+            result = augmenter.render(frame, seed)
+            errors.append(augmentation_errors(result.delta, result.augmented_reference, truths[index], gains0))
+        per_seed.append(errors)
     entry = timing_figures(augmenter.timer)
-    entry.update(mean_errors(errors))
+    entry.update(mean_errors([e for errors in per_seed for e in errors]))
+    entry["delta_rel_rmse_per_seed"] = [mean_errors(errors)["delta_rel_rmse"] for errors in per_seed]
     entry.update(build_representation_ms=build_ms, first_pass_ms=warm_up_ms)
     return entry
 
 
 def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tuple[int, int] = (320, 180),
-        spp: int = 16, truth_spp: int = 512, eval_frames: tuple[int, ...] = (52, 56), repeats: int = 2,
+        spp: int = 16, truth_spp: int = 512, eval_frames: tuple[int, ...] = (52, 56), repeats: int = 3,
         progressive: tuple[int, ...] = (1, 4, 16)) -> dict:
     """Run the benchmark; returns the figures (also written to ``out/nei-render.json``)."""
     log.info("the simulated office scan and its reconstruction (renders cached after the first run)")
@@ -180,9 +184,9 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
     for method in METHODS:  # the same renderers on the true radiance: what the capture costs
         settings = AugmentSettings(method=method, quality=PRESETS["med"], acquisition=acquisition)
         entry = render_entry(true_light, capture.camera, objects[tuple(PRESETS["med"].object_volume)], settings,
-                             frames, truths, gains0, 1)
+                             frames, truths, gains0, repeats)
         with_true_radiance[f"{method}/med"] = {k: entry[k] for k in ("delta_rel_rmse", "delta_rel_rmse_noise_corrected",
-                                                                    "object_rel_rmse")}
+                                                                    "object_rel_rmse", "delta_rel_rmse_per_seed")}
     high = PRESETS["high"]
     converging = []
     for passes in progressive:  # every evaluated frame: the errors' means, and each frame's
@@ -210,19 +214,23 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
 def table(figures: dict) -> Table:
     """One row per method and preset."""
     t = Table(title=f"nei-render ({figures['resolution'][0]}x{figures['resolution'][1]}, {figures['backend']})")
-    for column in ("entry", "frame ms", "Hz", "delta rel RMSE", "(noise-corr.)", "object rel RMSE",
+    for column in ("entry", "frame ms", "Hz", "delta rel RMSE", "(seeds)", "(noise-corr.)", "object rel RMSE",
                    "Mitsuba same time", "(noise-corr.)"):
         t.add_column(column, justify="left" if column == "entry" else "right")
+
+    def seeds(e: dict) -> str:
+        return f"{min(e['delta_rel_rmse_per_seed']):.1%}-{max(e['delta_rel_rmse_per_seed']):.1%}"
+
     for name, e in figures["entries"].items():
-        t.add_row(name, f"{e['frame_ms']:.0f}", f"{e['hz']:.1f}", f"{e['delta_rel_rmse']:.1%}",
+        t.add_row(name, f"{e['frame_ms']:.0f}", f"{e['hz']:.1f}", f"{e['delta_rel_rmse']:.1%}", seeds(e),
                   f"{e['delta_rel_rmse_noise_corrected']:.1%}", f"{e['object_rel_rmse']:.1%}",
                   f"{e['mitsuba_equal_time_delta_rel_rmse']:.1%} @{e['mitsuba_equal_time_spp']}spp",
                   f"{e['mitsuba_equal_time_delta_rel_rmse_noise_corrected']:.1%}")
     for name, e in figures.get("with_true_radiance", {}).items():
-        t.add_row(f"{name} (true radiance)", "", "", f"{e['delta_rel_rmse']:.1%}",
+        t.add_row(f"{name} (true radiance)", "", "", f"{e['delta_rel_rmse']:.1%}", seeds(e),
                   f"{e['delta_rel_rmse_noise_corrected']:.1%}", f"{e['object_rel_rmse']:.1%}", "", "")
     for point in figures["progressive_dit_high"]:
         t.add_row(f"dit/high x{point['passes']} passes", f"{point['seconds'] * 1e3:.0f}", "",
-                  f"{point['delta_rel_rmse']:.1%}", f"{point['delta_rel_rmse_noise_corrected']:.1%}",
+                  f"{point['delta_rel_rmse']:.1%}", "", f"{point['delta_rel_rmse_noise_corrected']:.1%}",
                   f"{point['object_rel_rmse']:.1%}", "", "")
     return t

@@ -34,9 +34,8 @@ def push_pull(values: np.ndarray, weights: np.ndarray, levels: int = 8) -> tuple
         size = ((wd + 1) // 2, (h + 1) // 2)
         block_sums = _resize(sums, size, cv2.INTER_AREA)
         block_w = cv2.resize(w, size, interpolation=cv2.INTER_AREA)
-        normalised = block_sums / np.maximum(block_w[..., None], 1e-12)
         clipped = np.minimum(block_w * 4.0, 1.0)  # a 2x2 block with one measured pixel counts as measured
-        pyramid.append((normalised * clipped[..., None], clipped))
+        pyramid.append((block_sums * (clipped / np.maximum(block_w, 1e-12))[..., None], clipped))
     sums, w = pyramid[-1]
     filled = sums / np.maximum(w[..., None], 1e-12)
     filled_w = w
@@ -44,7 +43,7 @@ def push_pull(values: np.ndarray, weights: np.ndarray, levels: int = 8) -> tuple
         h, wd = w.shape
         up = _resize(filled, (wd, h), cv2.INTER_LINEAR)
         up_w = cv2.resize(filled_w, (wd, h), interpolation=cv2.INTER_NEAREST)
-        own = sums / np.maximum(w[..., None], 1e-12)
-        filled = own * w[..., None] + up * (1.0 - w[..., None])
+        # the level's own mean (sums / w) weighted by w is its sums
+        filled = sums + up * (1.0 - w)[..., None]
         filled_w = np.maximum(w, up_w)
-    return filled.astype(np.float32), filled_w.astype(np.float32)
+    return filled, filled_w

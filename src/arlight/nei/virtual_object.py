@@ -56,7 +56,12 @@ class VirtualObject:
         mi = mitsuba()
         import drjit as dr
 
-        pixels = pixel_grid(camera.width, camera.height) + np.asarray(jitter, np.float64)
+        columns, rows = self._screen_box(camera, world_from_camera, jitter)
+        width = columns.stop - columns.start
+        if width == 0 or rows.stop == rows.start:
+            empty = np.zeros((0, 3))
+            return PrimaryHits(np.zeros((camera.height, camera.width), bool), empty, empty, empty)
+        pixels = pixel_grid(width, rows.stop - rows.start) + [columns.start + jitter[0], rows.start + jitter[1]]
         origins, directions, valid = camera_rays(camera, world_from_camera, pixels)
         rays = mi.Ray3f(device_arrays.points(origins), device_arrays.vectors(directions))
         si = self._scene.ray_intersect(rays, mi.RayFlags.All, coherent=True)  # camera rays: packet traversal
@@ -66,9 +71,33 @@ class VirtualObject:
         position = device_arrays.host(si.p)
         forward = invert(world_from_camera)[2, :3]
         z = (position - world_from_camera[:3, 3]) @ forward
-        real = np.asarray(real_depth, np.float64).ravel()
-        mask = hit & ((real <= 0) | (z < real))
-        normal = device_arrays.host(si.sh_frame.n)[mask]
-        to_camera = -directions[mask]
+        real = np.asarray(real_depth, np.float64)[rows, columns].ravel()
+        inside = hit & ((real <= 0) | (z < real))
+        normal = device_arrays.host(si.sh_frame.n)[inside]
+        to_camera = -directions[inside]
         normal = np.where(np.sum(normal * to_camera, axis=1, keepdims=True) < 0, -normal, normal)
-        return PrimaryHits(mask.reshape(camera.height, camera.width), position[mask], normal, to_camera)
+        mask = np.zeros((camera.height, camera.width), bool)
+        mask[rows, columns] = inside.reshape(-1, width)
+        return PrimaryHits(mask, position[inside], normal, to_camera)
+
+    def _screen_box(self, camera: PinholeCamera, world_from_camera: np.ndarray,
+                    jitter: tuple[float, float]) -> tuple[slice, slice]:
+        """(columns, rows) of the pixels whose (jittered) centres can see the object: the box of
+        its bounding box's projected corners, a pixel wider, where the camera is an undistorted
+        pinhole with the whole box in front of it (a convex box then projects into the hull of
+        its corners); the whole image otherwise. On the office the object covers a few percent
+        of the frame, and casting every pixel cost more on the host than the rays themselves."""
+        everything = slice(0, camera.width), slice(0, camera.height)
+        if not isinstance(camera, PinholeCamera) or camera.is_distorted:
+            return everything
+        low, high = self.world_mesh.bounds
+        corners = np.array([[(high if (k >> a) & 1 else low)[a] for a in range(3)] for k in range(8)])
+        local = (corners - world_from_camera[:3, 3]) @ np.asarray(world_from_camera)[:3, :3]
+        if np.any(local[:, 2] <= 1e-6):
+            return everything
+        pixels, _ = camera.project(local)
+        first = np.floor(pixels.min(axis=0) - np.asarray(jitter) - 1.0).astype(int)
+        last = np.ceil(pixels.max(axis=0) - np.asarray(jitter) + 1.0).astype(int)
+        start = np.clip(first, 0, [camera.width, camera.height])
+        stop = np.clip(last + 1, start, [camera.width, camera.height])
+        return slice(int(start[0]), int(stop[0])), slice(int(start[1]), int(stop[1]))
