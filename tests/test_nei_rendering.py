@@ -3,6 +3,8 @@ solid voxelisation, material estimation and object shading in a white furnace, t
 object's differential shadow against the view factor of a sphere, and the sample cache's
 unbiasedness."""
 
+import copy
+
 import numpy as np
 import pytest
 import trimesh
@@ -356,6 +358,32 @@ def test_a_march_reports_the_surface_it_touches():
     outward = (position - obj.centre) / np.linalg.norm(position - obj.centre, axis=1, keepdims=True)
     assert np.abs(np.linalg.norm(position - obj.centre, axis=1) - radius).max() < 2 * obj.volume.voxel
     assert np.median(np.sum(normal * outward, axis=1)) > 0.95
+
+
+@pytest.mark.parametrize("cone", [0.0, 0.02])
+def test_stepping_over_empty_blocks_changes_no_march(cone):
+    """A march that steps over the blocks no occupancy reaches gives what one stepping through
+    them does (the volume's blocks all marked occupied), for rays and for cones (which step over
+    nothing once they read coarser levels), from outside the box and from inside it."""
+    mi = mitsuba()
+    obj = VirtualObject(sphere_mesh(0.2), (0, 0, 0), volume_resolution=(32, 32, 32))
+    rng = np.random.default_rng(8)
+    directions = rng.normal(size=(4096, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    origins = obj.centre + rng.uniform(-0.35, 0.35, (4096, 3))
+    origins[:2048] -= directions[:2048] * 0.6
+    stepped = obj.volume.march(device_arrays.points(origins), device_arrays.vectors(directions), mi.Float(cone))
+    blocks, shape = obj.volume._occupied_blocks()
+    assert 0.1 < np.mean(np.asarray(blocks)) < 0.9  # the sphere's box has empty corners to step over
+    full = copy.copy(obj.volume)
+    full._blocks = (mi.Float(np.ones(int(np.prod(shape)), np.float32)), shape)
+    marched = full.march(device_arrays.points(origins), device_arrays.vectors(directions), mi.Float(cone))
+    touched = np.asarray(marched.transmittance) < 1.0
+    assert 0.2 < touched.mean() < 0.9
+    np.testing.assert_allclose(np.asarray(stepped.transmittance), np.asarray(marched.transmittance), atol=1e-4)
+    for name in ("position", "normal", "albedo"):
+        np.testing.assert_allclose(device_arrays.host(getattr(stepped, name))[touched],
+                                   device_arrays.host(getattr(marched, name))[touched], atol=1e-4)
 
 
 def black_sphere_over_floor(height: float, radius: float):

@@ -25,6 +25,8 @@ from arlight.nei.environment_query import cone_diameter, cone_solid_angle
 from arlight.nei.surface_sampling import cosine_directions, lane_rng
 from arlight.nei.voxel_pyramid import VoxelPyramid
 
+SKIP_BLOCK = 4  # level-0 voxels: the blocks a ray's march steps over where nothing is
+
 VOTE_DIRECTIONS = np.array([[0.31, 0.87, 0.38], [-0.74, 0.21, 0.64], [0.12, -0.58, 0.81], [0.93, -0.27, -0.24],
                             [-0.41, -0.66, -0.63], [-0.17, 0.79, -0.59], [0.56, 0.18, -0.81]])
 MAX_CROSSINGS = 64
@@ -133,6 +135,20 @@ class ObjectVolume:
         return cls(low, size, shape, np.asarray(world_from_object, np.float64), occupancy, VoxelPyramid(grid),
                    len(boundary), disagreement)
 
+    def _occupied_blocks(self):
+        """Per SKIP_BLOCK^3 block of level-0 voxels, whether a trilinear lookup anywhere in it can
+        read occupancy (any voxel within one of the block, which the lookups' 2x2x2 footprint
+        reaches): (mi.Float of 0 or 1, X-major, block grid shape (3,) int)."""
+        mi = mitsuba()
+        if getattr(self, "_blocks", None) is None:
+            reach = ndimage.maximum_filter(self.occupancy > 0, size=3, mode="constant")
+            blocks = -(-np.array(self.shape) // SKIP_BLOCK)
+            padded = np.zeros(blocks * SKIP_BLOCK, bool)
+            padded[:self.shape[0], :self.shape[1], :self.shape[2]] = reach
+            occupied = padded.reshape(blocks[0], SKIP_BLOCK, blocks[1], SKIP_BLOCK, blocks[2], SKIP_BLOCK).any(axis=(1, 3, 5))
+            self._blocks = (mi.Float(occupied.astype(np.float32).ravel()), blocks)
+        return self._blocks
+
     @property
     def scale(self) -> float:
         return float(np.cbrt(abs(np.linalg.det(self.world_from_object[:3, :3]))))
@@ -199,12 +215,26 @@ class ObjectVolume:
         def cond(t, transmittance, hit_t, touch_t, albedo, normal):
             return hit_box & (t < t_end) & (transmittance > 0.02)
 
+        blocks, block_shape = self._occupied_blocks()
+
         def body(t, transmittance, hit_t, touch_t, albedo, normal):
             diameter = dr.maximum(cone_diameter(solid_angle, t), voxel)
             level = dr.minimum(dr.log2(diameter / voxel), max_level)
             p = o + d * t
-            [tau] = pyramid.sample(p, level, channels=(0,), trilinear=True)
             step = dr.maximum(0.5 * diameter, 0.75 * voxel)
+            # on level 0 (rays, and cones while they are narrower than a voxel), a lookup in a
+            # block no occupancy reaches reads zero and changes nothing: step over the rest of
+            # the block (or of level 0) at once, on the same lattice of samples
+            block = [dr.clip(mi.Int32(dr.floor(p[a] * (1.0 / SKIP_BLOCK))), 0, int(block_shape[a]) - 1)
+                     for a in range(3)]
+            linear = (block[0] * int(block_shape[1]) + block[1]) * int(block_shape[2]) + block[2]
+            empty = (level <= 0.0) & (dr.gather(mi.Float, blocks, mi.UInt32(linear), level <= 0.0) == 0.0)
+            leave = dr.select(solid_angle > 0, voxel / cone_diameter(solid_angle, 1.0), np.inf)
+            for a in range(3):
+                face = mi.Float(block[a] + dr.select(d[a] > 0, 1, 0)) * SKIP_BLOCK
+                leave = dr.minimum(leave, dr.select(dr.abs(d[a]) > 1e-12, (face - o[a]) / d[a], np.inf))
+            skipped = dr.maximum(dr.ceil((leave - t) / step), 1.0)
+            [tau] = pyramid.sample(p, level, channels=(0,), active=~empty, trilinear=True)
             # the surface is the one at the first step with any occupancy, until it passes 1/2
             touching = (hit_t == np.inf) & (tau > 0)
             r, g, b, nx, ny, nz = pyramid.sample(p, level, channels=range(1, 7), active=touching, trilinear=True)
@@ -213,7 +243,7 @@ class ObjectVolume:
             normal = dr.select(touching, mi.Vector3f(nx, ny, nz), normal)
             transmittance = dr.minimum(transmittance, 1.0 - tau)
             hit_t = dr.select((hit_t == np.inf) & (transmittance <= 0.5), t, hit_t)
-            return t + step, transmittance, hit_t, touch_t, albedo, normal
+            return dr.select(empty, t + skipped * step, t + step), transmittance, hit_t, touch_t, albedo, normal
 
         state = (dr.maximum(t_enter, start), dr.full(mi.Float, 1.0, n), dr.full(mi.Float, np.inf, n),
                  dr.zeros(mi.Float, n), dr.zeros(mi.Color3f, n), dr.zeros(mi.Vector3f, n))
