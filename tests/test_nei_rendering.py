@@ -26,7 +26,7 @@ from arlight.nei.impostor_tracing import ImpostorTracer
 from arlight.nei.material_estimation import estimate_reflectance
 from arlight.nei.object_shading import shade_object
 from arlight.nei.scene_volume import SceneVolume
-from arlight.nei.surface_sampling import lane_rng, surface_cones
+from arlight.nei.surface_sampling import lane_rng, surface_cone
 from arlight.nei.virtual_object import PrimaryHits, VirtualObject
 
 ROOM = np.array([4.0, 3.0, 5.0])
@@ -307,8 +307,8 @@ def test_surface_cones_stay_above_the_horizon(horizon):
     normals = rng.normal(size=(50, 3))
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
     samples = 16
-    _, directions, solid_angle = surface_cones(rng.uniform(-1, 1, (50, 3)), normals, samples, seed=4, offset=0.0,
-                                                    horizon=horizon)
+    directions, solid_angle = surface_cone(device_arrays.vectors(np.repeat(normals, samples, axis=0)),
+                                           lane_rng(50 * samples, 4), samples, horizon)
     w, omega = np.asarray(directions).T, np.asarray(solid_angle)
     cosine = np.sum(w * np.repeat(normals, samples, axis=0), axis=1)
     elevation = np.arcsin(np.clip(cosine, 0.0, 1.0))

@@ -16,7 +16,7 @@ Voxel cone tracing composites semi-transparent layers instead of meeting one sur
 object is one more layer where the axis first touches it, Delta L(x, w) = (1 - alpha) T (L_v -
 L_behind), T the transmittance of the layers in front of it and L_behind the radiance of those
 behind (on the office this took VCT's error from 79.8 to 72.9 % with the horizon clamp of
-:func:`~arlight.nei.surface_sampling.surface_cones`).
+:func:`~arlight.nei.surface_sampling.surface_cone`).
 """
 
 from __future__ import annotations

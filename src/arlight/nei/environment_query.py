@@ -29,7 +29,7 @@ class EnvironmentQuery(Protocol):
     name: str
     horizon: float | None
     """How far a cone from a surface may open: at most this fraction of its elevation above the
-    tangent plane, None for no limit (see :func:`arlight.nei.surface_sampling.surface_cones`)."""
+    tangent plane, None for no limit (see :func:`arlight.nei.surface_sampling.surface_cone`)."""
     composites: bool
     """True where the answer composites semi-transparent layers along the cone (VCT); such a
     query also has ``layers_behind(origins, directions, solid_angle, split)``: the layers' transmittance

@@ -8,8 +8,9 @@ from __future__ import annotations
 import numpy as np
 
 from arlight.core import device_arrays
+from arlight.core.backend import mitsuba
 from arlight.nei.environment_query import EnvironmentQuery
-from arlight.nei.surface_sampling import surface_cones
+from arlight.nei.surface_sampling import lane_rng, surface_cone
 
 
 def estimate_reflectance(positions: np.ndarray, normals: np.ndarray, observed: np.ndarray,
@@ -18,11 +19,25 @@ def estimate_reflectance(positions: np.ndarray, normals: np.ndarray, observed: n
     """Reflectance ``(P, 3)`` in [0, 1] of P surface points (positions, unit normals ``(P, 3)``,
     metres) seen with radiance ``observed`` ``(P, 3)`` (reference space), from ``samples`` cones
     each; rays start ``offset`` metres off the surface. Clipped to [0, 1]: saturated camera pixels
-    and unmeasured light sources make the raw ratio overshoot (thesis section 7.6.5)."""
+    and unmeasured light sources make the raw ratio overshoot (thesis section 7.6.5).
+
+    One lane per point loops over its cones and sums what they see (a lane per cone gathered
+    its point's position and normal, and the sums came back through a reduction)."""
+    mi = mitsuba()
+    import drjit as dr
+
     count = len(positions)
     if count == 0:
         return np.zeros((0, 3))
-    cones = surface_cones(positions, normals, samples, seed, offset, environment.horizon)
-    incoming = environment.query(*cones).radiance
-    mean = device_arrays.block_means(incoming, samples)
+    n = device_arrays.vectors(normals)
+    origins = device_arrays.points(positions) + n * offset
+
+    def body(k, total, rng):
+        directions, solid_angle = surface_cone(n, rng, samples, environment.horizon)
+        return k + 1, total + environment.query(origins, directions, solid_angle).radiance, rng
+
+    _, total, _ = dr.while_loop((mi.UInt32(0), dr.zeros(mi.Color3f, count), lane_rng(count, seed)),
+                                lambda k, total, rng: k < samples, body, labels=("k", "total", "rng"),
+                                label="material estimation")
+    mean = device_arrays.host(total) / samples
     return np.clip(np.asarray(observed, np.float64) / np.maximum(mean, 1e-6), 0.0, 1.0)

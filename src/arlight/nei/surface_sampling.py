@@ -4,9 +4,6 @@ background and diffuse bounces (thesis section 7.5)."""
 
 from __future__ import annotations
 
-import numpy as np
-
-from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
 from arlight.nei.environment_query import cone_solid_angle
 
@@ -35,11 +32,10 @@ def cosine_directions(normals, rng):
     return mi.Frame3f(normals).to_world(local), mi.warp.square_to_cosine_hemisphere_pdf(local)
 
 
-def surface_cones(positions: np.ndarray, normals: np.ndarray, samples: int, seed: int, offset: float,
-                  horizon: float | None = None):
-    """``samples`` cosine-distributed cones per surface point (positions, unit normals (P, 3)):
-    origins ``offset`` metres off the surface, directions and solid angles 1 / (samples pdf),
-    P samples lanes, point-major (mi.Point3f, mi.Vector3f, mi.Float).
+def surface_cone(normals, rng, samples: int, horizon: float | None = None):
+    """One cosine-distributed cone per lane around unit ``normals`` (mi.Vector3f), drawn from
+    ``rng``, standing for one of ``samples`` cones a point: (directions mi.Vector3f, solid angles
+    mi.Float, 1 / (samples pdf)).
 
     With ``horizon`` (an environment's
     :attr:`~arlight.nei.environment_query.EnvironmentQuery.horizon`), a cone's half-angle is at
@@ -47,20 +43,6 @@ def surface_cones(positions: np.ndarray, normals: np.ndarray, samples: int, seed
     surface it starts from. Only VCT needs it: clamping EM's and DIT's cones at the horizon
     sharpened their lookups of bright windows near it and raised the office's difference-image
     error from the true radiance from 42 to 49 % (from the capture it fell by one point)."""
-    mi = mitsuba()
-    import drjit as dr
-
-    lanes = len(positions) * samples
-    owner = dr.arange(mi.UInt32, lanes) // samples
-    n = dr.gather(mi.Vector3f, device_arrays.vectors(normals), owner)
-    origins = dr.gather(mi.Point3f, device_arrays.points(positions), owner) + n * offset
-    directions, solid_angle = surface_cone(n, lane_rng(lanes, seed), samples, horizon)
-    return origins, directions, solid_angle
-
-
-def surface_cone(normals, rng, samples: int, horizon: float | None = None):
-    """One cone of :func:`surface_cones` per lane around unit ``normals`` (mi.Vector3f), drawn
-    from ``rng``: (directions mi.Vector3f, solid angles mi.Float)."""
     import drjit as dr
 
     directions, pdf = cosine_directions(normals, rng)
