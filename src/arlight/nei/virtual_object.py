@@ -12,7 +12,7 @@ from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
 from arlight.core.cameras import PinholeCamera, camera_rays, pixel_grid
 from arlight.core.materials import ObjectMaterial
-from arlight.core.mesh import TriangleMesh
+from arlight.core.mesh import TriangleMesh, box_corners
 from arlight.core.pose import invert
 from arlight.nei.object_volume import ObjectVolume
 
@@ -90,8 +90,7 @@ class VirtualObject:
         everything = slice(0, camera.width), slice(0, camera.height)
         if not isinstance(camera, PinholeCamera) or camera.is_distorted:
             return everything
-        low, high = self.world_mesh.bounds
-        corners = np.array([[(high if (k >> a) & 1 else low)[a] for a in range(3)] for k in range(8)])
+        corners = box_corners(*self.world_mesh.bounds)
         local = (corners - world_from_camera[:3, 3]) @ np.asarray(world_from_camera)[:3, :3]
         if np.any(local[:, 2] <= 1e-6):
             return everything

@@ -115,8 +115,9 @@ class VoxelPyramid:
 
         Only packets of lanes that are active (and, for the coarser level, between two levels)
         read memory: a masked gather costs as much as a full one on a CPU, and rays, which stay
-        on level 0, paid for a second level they weighted by zero. The object's march got 4x
-        faster (2-core Xeon, LLVM)."""
+        on level 0, paid for a second level they weighted by zero. With each level's layout read
+        once per lookup, the object's march for the office's 25k rays went from 70 to 35 ms
+        (2-core Xeon, LLVM)."""
         mi = mitsuba()
         import drjit as dr
 
