@@ -94,6 +94,9 @@ def test_capture_command_on_a_simulated_capture(tmp_path, monkeypatch):
     assert compensation["frames"][0]["C"] == [[1, 0, 0], [0, 1, 0], [0, 0, 1]]  # C_0 = I
     cloud = read_ply(recon / "points.ply")
     assert len(cloud) > 100 and np.allclose(np.linalg.norm(cloud.normals, axis=1), 1, atol=1e-3)
+    summary = json.loads((recon / "reconstruction.json").read_text())
+    assert summary["points"] == len(cloud) and summary["clipped_points"] == int(cloud.clipped.sum())
+    assert summary["clipped_radiance_share"] == cloud.clipped_share()
     timing = json.loads((recon / "timing.json").read_text())
     assert {"update_ct", "gbuffer_splat", "normal_estimation"} <= set(timing["steps_ms"])
     assert (recon / "corrected" / "000002.exr").is_file()

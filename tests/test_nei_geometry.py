@@ -215,8 +215,12 @@ def test_a_clipped_colour_is_a_lower_bound_in_the_hash_grid():
         for value, clipped in samples:
             grid.add(np.array([[0.001, 0.001, 0.001]], np.float32), np.zeros((1, 3), np.float32),
                      np.full((1, 3), value, np.float32), np.ones(1, np.float32), np.array([clipped]))
-        return float(grid.cloud().radiance[0, 0])
+        cloud = grid.cloud()
+        # the stored cloud says which colour is a bound, and a grid made from it keeps that
+        again = HashGrid.from_cloud(cloud).cloud()
+        assert again.clipped[0] == cloud.clipped[0]
+        return float(cloud.radiance[0, 0]), bool(cloud.clipped[0])
 
-    assert stored((5.0, False), (1.0, True), (2.0, True)) == 5.0  # clipped never replaces unclipped
-    assert stored((1.0, True), (3.0, True), (2.0, True)) == 3.0  # the brightest bound stays
-    assert stored((3.0, True), (2.5, False)) == 2.5  # an unclipped colour replaces a bound
+    assert stored((5.0, False), (1.0, True), (2.0, True)) == (5.0, False)  # clipped never replaces unclipped
+    assert stored((1.0, True), (3.0, True), (2.0, True)) == (3.0, True)  # the brightest bound stays
+    assert stored((3.0, True), (2.5, False)) == (2.5, False)  # an unclipped colour replaces a bound

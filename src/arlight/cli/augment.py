@@ -58,6 +58,9 @@ def augment(
         if obj.volume.boundary_edges:
             console.print(f"[yellow]note:[/yellow] {object} is not watertight ({obj.volume.boundary_edges} open "
                           f"edges); inside votes disagree for {obj.volume.disagreement:.1%} of its voxels")
+        note = stored.cloud.clipping_note()
+        if note:
+            console.print(f"[yellow]note:[/yellow] {note}")
         settings = AugmentSettings(method=method, quality=chosen, progressive=progressive,
                                    acquisition=AcquisitionSettings(gbuffer=stored.gbuffer))
         wanted = indices(frames) if frames else None

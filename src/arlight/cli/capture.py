@@ -40,4 +40,7 @@ def capture(
     console.print(f"{len(result.pipeline.grid)} environment samples; frames ok {statuses.count('ok')}, "
                   f"approximated {statuses.count('approximated')}, failed {statuses.count('failed')}; "
                   f"{cap.skipped_summary()}")
+    note = result.pipeline.grid.cloud().clipping_note()
+    if note:
+        console.print(f"[yellow]note:[/yellow] {note}")
     console.print(f"wrote {out / 'points.ply'}, {out / 'compensation.json'}, {out / 'timing.json'}")

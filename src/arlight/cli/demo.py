@@ -88,7 +88,8 @@ def demo(
                 kept["result"] = result
             advance()
 
-        figures, augmenter = augment_capture(read_reconstruction(recon_dir), obj, settings, out / "augmented", orbit,
+        stored = read_reconstruction(recon_dir)
+        figures, augmenter = augment_capture(stored, obj, settings, out / "augmented", orbit,
                                              capture, on_frame=keep)
     truth = SimulationTruth.read(capture_dir)
     with timer.step("ground truth frame"):
@@ -114,8 +115,10 @@ def demo(
         f"(path traced, {spp} spp).\n\n![side by side](side_by_side.png)\n\n"
         f"Errors against that truth: difference image {errors['delta_rel_rmse']:.0%} relative RMSE where the "
         f"Bunny changes the room ({errors['changed_pixels']} pixels), the Bunny itself "
-        f"{errors['object_rel_rmse']:.0%}. The room's lights saturate the camera, so the point cloud "
-        "underestimates them, and the Bunny and its shadow come out too dark (thesis section 7.6.5).\n\n"
+        f"{errors['object_rel_rmse']:.0%}. The room's lights saturate the camera: "
+        f"{stored.cloud.clipped_share():.0%} of the captured light is only a lower bound (`clipped` in "
+        "`points.ply`), so the point cloud underestimates the lights, the Bunny comes out too dark and the "
+        "reflectance of the surfaces they light too high (thesis section 7.6.5).\n\n"
         "Difference image |L_r+v - L_r| (white = four times the frame's mean) and estimated reflectance:\n\n"
         "![difference](difference.png) ![reflectance](reflectance.png)\n\n"
         f"## Per frame ({figures['frame_ms']:.0f} ms, {figures['hz']:.1f} Hz)\n\n| step | ms |\n|---|---|\n{steps}\n\n"

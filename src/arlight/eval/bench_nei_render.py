@@ -79,7 +79,8 @@ def true_radiance_cloud(cloud: PointCloud, truth: SimulationTruth, camera, frame
         seen = inside[np.abs(local[inside, 2] - depth[row[inside], column[inside]]) < 0.02]
         radiance[seen] = true_radiance[row[seen], column[seen]] * gains
         found[seen] = True
-    return PointCloud(cloud.positions, cloud.normals, radiance.astype(np.float32), cloud.confidence)
+    return PointCloud(cloud.positions, cloud.normals, radiance.astype(np.float32), cloud.confidence,
+                      cloud.clipped & ~found)
 
 
 def mitsuba_equal_time(renderer: RealityRenderer, camera, poses: dict, truths: dict) -> list[dict]:

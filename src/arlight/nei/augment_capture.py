@@ -36,6 +36,7 @@ def augment_capture(reconstruction: StoredReconstruction, obj: VirtualObject, se
                          f"(its frame indices run from {min(known)} to {max(known)})")
     description = {"method": settings.method, "quality": asdict(settings.quality), "progressive": settings.progressive,
                    "gbuffer": list(settings.acquisition.gbuffer), "object_voxels": list(obj.volume.shape),
+                   "clipped_radiance_share": reconstruction.cloud.clipped_share(),
                    "mesh_open_edges": obj.volume.boundary_edges, "inside_vote_disagreement": obj.volume.disagreement,
                    "skipped_frames": [{"index": i, "reason": r} for i, r in capture.skipped]}
     return writer.close(augmenter.timer, description), augmenter

@@ -75,7 +75,7 @@ class HashGrid:
         """A grid holding a stored point cloud (for example a reconstruction's ``points.ply``)."""
         grid = cls(max(capacity, 2 * len(cloud)), cell_size)
         if len(cloud):
-            grid.add(cloud.positions, cloud.normals, cloud.radiance, cloud.confidence)
+            grid.add(cloud.positions, cloud.normals, cloud.radiance, cloud.confidence, cloud.clipped)
         return grid
 
     def __len__(self) -> int:
@@ -199,4 +199,4 @@ class HashGrid:
         positions, normals, radiance = samples.positions, samples.normals, samples.radiance
         confidence = dr.gather(mi.Float, self.confidence, index)
         return PointCloud(np.asarray(positions).T.copy(), np.asarray(normals).T.copy(), np.asarray(radiance).T.copy(),
-                          np.asarray(confidence).copy())
+                          np.asarray(confidence).copy(), self._clipped[np.asarray(index)])

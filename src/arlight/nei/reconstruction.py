@@ -60,11 +60,12 @@ def reconstruct(capture: Capture, settings: AcquisitionSettings = AcquisitionSet
 def write_reconstruction(reconstruction: Reconstruction, out: Path, capture: Capture) -> None:
     """Write points.ply, reconstruction.json, compensation.json and timing.json under ``out``."""
     out.mkdir(parents=True, exist_ok=True)
-    write_ply(out / "points.ply", reconstruction.pipeline.grid.cloud())
+    cloud = reconstruction.pipeline.grid.cloud()
+    write_ply(out / "points.ply", cloud)
     (out / "reconstruction.json").write_text(json.dumps({
         "capture": str(Path(capture.root).resolve()), "format": capture.format,
-        "gbuffer": list(reconstruction.pipeline.settings.gbuffer), "points": len(reconstruction.pipeline.grid)},
-        indent=1))
+        "gbuffer": list(reconstruction.pipeline.settings.gbuffer), "points": len(cloud),
+        "clipped_points": int(cloud.clipped.sum()), "clipped_radiance_share": cloud.clipped_share()}, indent=1))
     frames = []
     for result in reconstruction.results:
         entry = result.compensation.to_json()
