@@ -109,9 +109,10 @@ def test_capture_command_on_a_simulated_capture(tmp_path, monkeypatch):
         assert (out / name).is_file(), name
     augment_timing = json.loads((out / "timing.json").read_text())
     assert augment_timing["frames"] == 2 and augment_timing["steps_ms"]["render_object"] > 0
-    # an object far outside the room changes nothing: composition and C_t^-1 give the frame back
+    # an object far outside the room changes nothing: composition and C_t^-1 give the frame back (at
+    # 50 m, the sparse capture's holes let a candidate or two see it)
     far = tmp_path / "far"
-    result = runner.invoke(app, ["augment", str(recon), "--object", "builtin:object", "--at", "50,50,50",
+    result = runner.invoke(app, ["augment", str(recon), "--object", "builtin:object", "--at", "1000,1000,1000",
                                  "--quality", "low", "--frames", "2", "--out", str(far)])
     assert result.exit_code == 0, result.output
     from arlight.capture import open_capture

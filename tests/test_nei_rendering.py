@@ -409,6 +409,44 @@ def test_differential_shadow_of_a_sphere_matches_its_view_factor():
         assert delta[:, 0].mean() == pytest.approx(expected, rel=0.05)
 
 
+def test_extracted_lights_and_the_dimmed_room_keep_the_shadow_of_a_sphere():
+    """The white furnace split at a quarter of its radiance: the cones read a room of 1/4 and
+    the shadow rays to the lights hold the other 3/4, so each gives its share of the view
+    factor's shadow (see the test above) and together the whole."""
+    from arlight.nei.light_sources import DeviceLights, ExtractedLights, LightShadowPlan
+
+    height, radius, offset = 0.5, 0.2, 0.01
+    cloud = box_room(0.03, uniform=1.0)
+    walls = np.isclose(cloud.positions, 0.0, atol=1e-6) | np.isclose(cloud.positions, ROOM, atol=1e-6)
+    inward = np.where(np.isclose(cloud.positions, 0.0, atol=1e-6), 1.0, -1.0) * walls
+    cloud = PointCloud(cloud.positions, inward.astype(np.float32), cloud.radiance, cloud.confidence)
+    lights, dimmed = ExtractedLights.split(cloud, threshold=0.25)
+    np.testing.assert_allclose(dimmed.radiance, 0.25, rtol=1e-5)  # grey stays grey
+    assert len(lights) == len(cloud) and np.allclose(lights.radiance, 0.75, rtol=1e-5)
+    area = 2 * (ROOM[0] * ROOM[1] + ROOM[1] * ROOM[2] + ROOM[0] * ROOM[2])
+    assert lights.area.sum() == pytest.approx(area, rel=0.1)  # the density's areas cover the walls
+
+    centre = np.array([2.0, 0.6, 2.5])
+    def tracer(c):
+        return ImpostorTracer(DistanceImpostor.build(HashGrid.from_cloud(c, cell_size=0.01), centre, 128))
+
+    full, hidden = tracer(cloud), tracer(dimmed)
+    _, obj, floor_point = black_sphere_over_floor(height, radius)
+    count = 16384
+    positions, normals = np.tile(floor_point, (count, 1)), np.tile([0.0, 1.0, 0.0], (count, 1))
+    rho = np.full((count, 3), 0.5)
+    expected = -0.5 * (radius / (height - offset)) ** 2
+    plan = DifferentialPlan.draw(positions, normals, obj.volume, 16, 16, seed=5, offset=offset)
+    cones = plan.trace(rho, obj.volume, full, seed=6, hidden=hidden)[:, 0]
+    device_lights = DeviceLights(lights)
+    shadow = LightShadowPlan.draw(positions, normals, device_lights, obj.volume, 16, seed=7, offset=offset)
+    rays = shadow.trace(rho, device_lights, obj.volume, hidden)[:, 0]
+    assert shadow.hits.sum() > 1000  # enough rays met the sphere's box for the figure below
+    for estimate, share in ((cones, 0.25), (rays, 0.75), (cones + rays, 1.0)):
+        error = estimate.std() / np.sqrt(count)
+        assert abs(estimate.mean() - share * expected) < 4 * error + 0.05 * share * abs(expected)
+
+
 def test_sample_cache_keeps_the_mean_of_the_plain_estimator():
     impostor, obj, floor_point = black_sphere_over_floor(0.6, 0.2)
     positions = np.tile(floor_point + [0.3, 0, 0], (4000, 1))

@@ -34,6 +34,8 @@ def augment(
     method: str = typer.Option("dit", help=f"Environment representation: {', '.join(METHODS)}."),
     quality: str = typer.Option("med", help=f"Preset of thesis section 7.6.4: {', '.join(PRESETS)}."),
     progressive: int = typer.Option(1, min=1, help="Passes averaged per frame (new seeds, sub-pixel jitter)."),
+    light_samples: int = typer.Option(4, min=0, help="Shadow rays per pixel to the bright lights extracted from the "
+                                      "point cloud (0: all light through the cones, as in the thesis)."),
     material: str = typer.Option("lambert", help="Object material: lambert, phong or metal."),
     albedo: str = typer.Option("0.7,0.7,0.7", help="R,G,B diffuse albedo of the object."),
     frames: str = typer.Option("", help="Frame indices to augment, e.g. 0,5,10-20 (default: all)."),
@@ -62,7 +64,7 @@ def augment(
         if note:
             console.print(f"[yellow]note:[/yellow] {note}")
         settings = AugmentSettings(method=method, quality=chosen, progressive=progressive,
-                                   acquisition=AcquisitionSettings(gbuffer=stored.gbuffer))
+                                   acquisition=AcquisitionSettings(gbuffer=stored.gbuffer), light_samples=light_samples)
         wanted = indices(frames) if frames else None
         source = open_capture(stored.capture, stored.format)
         with progress_bar(console, f"augmenting ({method}, {quality})", len(wanted or source)) as advance:

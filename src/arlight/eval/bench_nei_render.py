@@ -7,7 +7,8 @@ measured frames, after a warm-up pass that compiles the kernels), the frame time
 errors against the path-traced ground truth of the same frames; Mitsuba's differential
 rendering at the same wall time (L_r and L_{r+v} with the same seeds) gives the baseline, and
 the ``med`` entries rendered from the simulator's true radiance (``with_true_radiance``) show
-what the LDR capture's clipped lights cost.
+what the LDR capture's clipped lights cost, and ``thesis_estimator`` renders them without the
+lights sampled apart (``light_samples`` 0, :mod:`arlight.nei.light_sources`).
 Difference images are compared as :mod:`arlight.eval.augmentation_metrics` describes (blurred
 alike, and with the truth's remaining variance taken out: ``*_noise_corrected``).
 """
@@ -179,6 +180,12 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
         entry["mitsuba_equal_time_spp"] = point["spp"]
         entry["mitsuba_equal_time_delta_rel_rmse"] = point["delta_rel_rmse"]
         entry["mitsuba_equal_time_delta_rel_rmse_noise_corrected"] = point["delta_rel_rmse_noise_corrected"]
+    log.info("the thesis's estimator: no lights sampled apart")
+    thesis_estimator = {}
+    for method in METHODS:
+        settings = AugmentSettings(method=method, quality=PRESETS["med"], acquisition=acquisition, light_samples=0)
+        thesis_estimator[f"{method}/med"] = render_entry(cloud, capture.camera, objects[tuple(PRESETS["med"].object_volume)],
+                                                         settings, frames, truths, gains0, repeats)
     log.info("the same methods from the true radiance")
     true_light = true_radiance_cloud(cloud, truth, capture.camera, range(scan_frames), gains0)
     with_true_radiance = {}
@@ -209,7 +216,8 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
             "truth_relative_noise_delta": float(np.mean([t.report()["relative_noise_delta"] for t in truths.values()])),
             "presets": {name: asdict(q) for name, q in PRESETS.items()},
             "entries": entries, "mitsuba_curve": curve, "progressive_dit_high": converging,
-            "with_true_radiance": with_true_radiance}
+            "with_true_radiance": with_true_radiance, "thesis_estimator": thesis_estimator,
+            "light_samples": AugmentSettings().light_samples}
 
 
 def table(figures: dict) -> Table:
@@ -227,6 +235,9 @@ def table(figures: dict) -> Table:
                   f"{e['delta_rel_rmse_noise_corrected']:.1%}", f"{e['object_rel_rmse']:.1%}",
                   f"{e['mitsuba_equal_time_delta_rel_rmse']:.1%} @{e['mitsuba_equal_time_spp']}spp",
                   f"{e['mitsuba_equal_time_delta_rel_rmse_noise_corrected']:.1%}")
+    for name, e in figures.get("thesis_estimator", {}).items():
+        t.add_row(f"{name} (no lights apart)", f"{e['frame_ms']:.0f}", f"{e['hz']:.1f}", f"{e['delta_rel_rmse']:.1%}",
+                  seeds(e), f"{e['delta_rel_rmse_noise_corrected']:.1%}", f"{e['object_rel_rmse']:.1%}", "", "")
     for name, e in figures.get("with_true_radiance", {}).items():
         t.add_row(f"{name} (true radiance)", "", "", f"{e['delta_rel_rmse']:.1%}", seeds(e),
                   f"{e['delta_rel_rmse_noise_corrected']:.1%}", f"{e['object_rel_rmse']:.1%}", "", "")

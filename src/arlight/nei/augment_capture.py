@@ -35,6 +35,7 @@ def augment_capture(reconstruction: StoredReconstruction, obj: VirtualObject, se
         raise ValueError(f"{capture.root}: none of the frames asked for is in the capture "
                          f"(its frame indices run from {min(known)} to {max(known)})")
     description = {"method": settings.method, "quality": asdict(settings.quality), "progressive": settings.progressive,
+                   "light_samples": settings.light_samples,
                    "gbuffer": list(settings.acquisition.gbuffer), "object_voxels": list(obj.volume.shape),
                    "clipped_radiance_share": reconstruction.cloud.clipped_share(),
                    "mesh_open_edges": obj.volume.boundary_edges, "inside_vote_disagreement": obj.volume.disagreement,

@@ -33,6 +33,7 @@ from arlight.nei.distance_impostor import DistanceImpostor
 from arlight.nei.environment_map import EnvironmentMapQuery
 from arlight.nei.hash_grid import HashGrid
 from arlight.nei.impostor_tracing import ImpostorTracer
+from arlight.nei.light_sources import DeviceLights, ExtractedLights, LightShadowPlan, light_irradiance
 from arlight.nei.material_estimation import estimate_reflectance
 from arlight.nei.object_shading import shade_object
 from arlight.nei.quality import PRESETS, Quality
@@ -50,7 +51,11 @@ class AugmentSettings:
     """method: em, dit or vct; quality: a :mod:`arlight.nei.quality` preset; impostor_resolution:
     texels per cube face; volume_resolution: scene voxels along the room's longest side;
     progressive: passes averaged per frame; offset: metres rays start off real surfaces;
-    acquisition: the G-buffer size and the colour compensation."""
+    acquisition: the G-buffer size and the colour compensation; light_samples: shadow rays per
+    pixel to the bright lights extracted from the cloud, for the differential background and
+    for material estimation (:mod:`arlight.nei.light_sources`; 0: none, all light comes through
+    the cones, as in the thesis); light_threshold: the luminance (reference space) above which a
+    sample's excess is such a light (None: the module's default)."""
 
     method: Method = "dit"
     quality: Quality = PRESETS["med"]
@@ -59,6 +64,8 @@ class AugmentSettings:
     progressive: int = 1
     offset: float = 0.01
     acquisition: AcquisitionSettings = field(default_factory=AcquisitionSettings)
+    light_samples: int = 4
+    light_threshold: float | None = None
 
 
 @dataclass
@@ -96,15 +103,29 @@ class Augmenter:
         self.pipeline.compensator.start_from(np.eye(3))
         self.gcamera = self.pipeline.gcamera
         with self.timer.step("build_representation"):
-            if settings.method == "vct":
-                self.environment = VoxelConeTracer(SceneVolume.build(cloud, settings.volume_resolution))
-                self.material_environment = self.environment
-            else:
-                impostor = DistanceImpostor.build(self.pipeline.grid, obj.centre, settings.impostor_resolution)
-                tracer = ImpostorTracer(impostor)
-                self.environment = EnvironmentMapQuery(impostor) if settings.method == "em" else tracer
-                self.material_environment = tracer
+            self.environment, self.material_environment = self._representation(self.pipeline.grid, cloud)
+            self.lights, self.hidden_environment = None, self.environment
+            if settings.light_samples > 0:
+                lights, dimmed = ExtractedLights.split(cloud, settings.light_threshold)
+                self.lights = DeviceLights(lights)
+                self.hidden_environment, self.material_environment = self._representation(HashGrid.from_cloud(
+                    dimmed, cell_size=settings.acquisition.cell_size), dimmed)
+                # whether a real surface hides a light from a point: impostor tracing of the
+                # shadow ray (EM's distances are the centre's; VCT's rays stop in their own surface)
+                self.visibility = self.material_environment if settings.method != "vct" else ImpostorTracer(
+                    DistanceImpostor.build(self.pipeline.grid, obj.centre, settings.impostor_resolution))
         self._rays = self.gcamera.unproject(pixel_grid(self.gcamera.width, self.gcamera.height))
+
+    def _representation(self, grid: HashGrid, cloud: PointCloud):
+        """The environment that answers the settings' method, and the one material estimation
+        uses (EM cannot serve it: impostor tracing does)."""
+        s = self.settings
+        if s.method == "vct":
+            tracer = VoxelConeTracer(SceneVolume.build(cloud, s.volume_resolution))
+            return tracer, tracer
+        impostor = DistanceImpostor.build(grid, self.obj.centre, s.impostor_resolution)
+        tracer = ImpostorTracer(impostor)
+        return (EnvironmentMapQuery(impostor) if s.method == "em" else tracer), tracer
 
     def render(self, frame: Frame, seed: int = 0) -> AugmentedFrame:
         """Augment one frame; its steps are timed into :attr:`timer`, once per frame each. Each
@@ -133,7 +154,7 @@ class Augmenter:
         reflectance = np.full((h * w, 3), np.nan)
         streams = (seed * 7919 + frame.index) * 1009
         for sweep in range(s.progressive):
-            base = (streams + sweep) * 4
+            base = (streams + sweep) * 6
             jitter = (0.0, 0.0) if s.progressive == 1 else tuple(rng.uniform(-0.5, 0.5, 2))
             with t.step("render_object"):
                 hits = self.obj.primary(self.gcamera, pose, gbuffer.depth, jitter)
@@ -146,14 +167,23 @@ class Augmenter:
                 plan = DifferentialPlan.draw(positions[background], normals[background], self.obj.volume,
                                              q.differential_samples, q.cache, base + 1, s.offset,
                                              self.environment.horizon)
-            affected = plan.affected
+                shadow_rays = None if self.lights is None else LightShadowPlan.draw(
+                    positions[background], normals[background], self.lights, self.obj.volume, s.light_samples,
+                    base + 4, s.offset)
+            affected = plan.affected if shadow_rays is None else plan.affected | shadow_rays.affected
             with t.step("material_estimation"):
                 rho = np.zeros((len(background), 3))
-                rho[affected] = estimate_reflectance(positions[background][affected], normals[background][affected],
-                                                     observed[background][affected], self.material_environment,
-                                                     q.material_samples, base + 2, s.offset)
+                at, facing = positions[background][affected], normals[background][affected]
+                direct = None if self.lights is None else light_irradiance(
+                    at, facing, self.lights, self.visibility, s.light_samples, base + 5, s.offset)
+                rho[affected] = estimate_reflectance(at, facing, observed[background][affected],
+                                                     self.material_environment, q.material_samples, base + 2,
+                                                     s.offset, direct)
             with t.step("differential_background"):
-                delta_sum[background] += plan.trace(rho, self.obj.volume, self.environment, base + 3)
+                delta_sum[background] += plan.trace(rho, self.obj.volume, self.environment, base + 3,
+                                                    self.hidden_environment)
+                if shadow_rays is not None:
+                    delta_sum[background] += shadow_rays.trace(rho, self.lights, self.obj.volume, self.visibility)
                 background_passes[background] += 1
             reflectance[background[affected]] = rho[affected]
         with t.step("compose"):

@@ -86,9 +86,11 @@ class DifferentialPlan:
         return self.hits > 0
 
     def trace(self, reflectance: np.ndarray, volume: ObjectVolume, environment: EnvironmentQuery,
-              seed: int = 0) -> np.ndarray:
+              seed: int = 0, hidden: EnvironmentQuery | None = None) -> np.ndarray:
         """Delta L ``(P, 3)`` (reference space) given the reflectance ``(P, 3)`` of the points
-        (only rows of :attr:`affected` points are read)."""
+        (only rows of :attr:`affected` points are read). hidden: the environment whose radiance
+        the object hides (default ``environment``, which also lights the object's bounce); the
+        same scene without the lights that :mod:`arlight.nei.light_sources` samples apart."""
         import drjit as dr
 
         mi = mitsuba()
@@ -97,8 +99,8 @@ class DifferentialPlan:
         traced = np.minimum(self.hits, self.cache)
         if not traced.any():
             return delta
-        owner = np.repeat(np.arange(count), traced)
-        slot = owner * self.cache + np.arange(len(owner)) - np.repeat(np.cumsum(traced) - traced, traced)
+        owner, slot = kept_slots(traced, self.cache)
+        hidden = environment if hidden is None else hidden
         o = device_arrays.take(self.origins, device_arrays.uints(owner))
         index = device_arrays.uints(slot)
         w, cone = device_arrays.take(self.directions, index), device_arrays.take(self.solid_angle, index)
@@ -110,13 +112,24 @@ class DifferentialPlan:
             # layers in front (cutting the cone where its own opacity passed 1/2 hid the object
             # behind the grazed surface around x), hiding those behind
             hit = volume.march(o, w, ray)
-            visible, hidden = environment.layers_behind(o, w, cone, dr.norm(hit.position - o))
+            visible, behind = hidden.layers_behind(o, w, cone, dr.norm(hit.position - o))
         else:
-            real = environment.query(o, w, cone)
+            real = hidden.query(o, w, cone)
             hit = volume.march(o, w, ray, t_limit=real.distance)
-            visible, hidden = 1.0, real.radiance
-        change = (1.0 - hit.transmittance) * visible * (hit.bounce(environment, volume.voxel, seed, volume) - hidden)
-        per_lane = device_arrays.host(change)
-        sums = np.stack([np.bincount(owner, per_lane[:, c], minlength=count) for c in range(3)], axis=1)
+            visible, behind = 1.0, real.radiance
+        change = (1.0 - hit.transmittance) * visible * (hit.bounce(environment, volume.voxel, seed, volume) - behind)
+        sums = sum_per_point(owner, device_arrays.host(change), count)
         weight = np.where(traced > 0, self.hits / np.maximum(traced, 1), 0.0)
         return reflectance * sums * (weight / self.samples)[:, None]
+
+
+def kept_slots(kept: np.ndarray, slots: int) -> tuple[np.ndarray, np.ndarray]:
+    """Lanes for the kept samples of points that keep ``kept`` ``(P,)`` each, stored from the start
+    of their ``slots`` slots: (owner point, slot) ``(sum(kept),)`` int64 each."""
+    owner = np.repeat(np.arange(len(kept)), kept)
+    return owner, owner * slots + np.arange(len(owner)) - np.repeat(np.cumsum(kept) - kept, kept)
+
+
+def sum_per_point(owner: np.ndarray, per_lane: np.ndarray, count: int) -> np.ndarray:
+    """Sums ``(count, 3)`` of the lanes' values ``(L, 3)`` by their ``owner`` ``(L,)`` point."""
+    return np.stack([np.bincount(owner, per_lane[:, c], minlength=count) for c in range(3)], axis=1)

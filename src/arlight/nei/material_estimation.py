@@ -15,11 +15,13 @@ from arlight.nei.surface_sampling import lane_rng, surface_cone
 
 def estimate_reflectance(positions: np.ndarray, normals: np.ndarray, observed: np.ndarray,
                          environment: EnvironmentQuery, samples: int, seed: int = 0,
-                         offset: float = 0.01) -> np.ndarray:
+                         offset: float = 0.01, lights: np.ndarray | None = None) -> np.ndarray:
     """Reflectance ``(P, 3)`` in [0, 1] of P surface points (positions, unit normals ``(P, 3)``,
     metres) seen with radiance ``observed`` ``(P, 3)`` (reference space), from ``samples`` cones
     each; rays start ``offset`` metres off the surface. Clipped to [0, 1]: saturated camera pixels
-    and unmeasured light sources make the raw ratio overshoot (thesis section 7.6.5).
+    and unmeasured light sources make the raw ratio overshoot (thesis section 7.6.5). lights:
+    ``(P, 3)`` what lights sampled apart add to the cones' mean radiance (E / pi; see
+    :func:`arlight.nei.light_sources.light_irradiance`), the environment then holding the rest.
 
     One lane per point loops over its cones and sums what they see (a lane per cone gathered
     its point's position and normal, and the sums came back through a reduction)."""
@@ -39,5 +41,5 @@ def estimate_reflectance(positions: np.ndarray, normals: np.ndarray, observed: n
     _, total, _ = dr.while_loop((mi.UInt32(0), dr.zeros(mi.Color3f, count), lane_rng(count, seed)),
                                 lambda k, total, rng: k < samples, body, labels=("k", "total", "rng"),
                                 label="material estimation")
-    mean = device_arrays.host(total) / samples
+    mean = device_arrays.host(total) / samples + (0.0 if lights is None else lights)
     return np.clip(np.asarray(observed, np.float64) / np.maximum(mean, 1e-6), 0.0, 1.0)

@@ -1,0 +1,204 @@
+"""Bright light sources taken out of the point cloud and sampled explicitly by the differential
+background: the hybrid that thesis section 7.6.6 leaves to future work ("hybrid solutions with
+extracted light sources can be desirable. However, extracting them from the point cloud is not
+straightforward"), here as an exact split of each sample's radiance.
+
+A sample whose luminance exceeds ``threshold`` keeps ``threshold`` worth of its colour in the
+environment and gives the rest, its excess, to a light: a patch at the sample, facing along its
+normal, of the area the cloud's density gives it (pi R^2 / n, the n samples within R, twice the
+distance to its NEIGHBOURS-th nearest; pi r_k^2 / k alone gave a regular lattice 0.79 of its
+area). Cones then read an environment without the excess, and each surface point
+draws lights in proportion to their power and sends a shadow ray through the object to each
+(:class:`LightShadowPlan`): what the object takes of the excess comes from rays to where it is,
+instead of from the blurred lookups of the few cones that meet it. The split changes no
+radiance: environment plus lights is the cloud.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from arlight.core import device_arrays
+from arlight.core.backend import mitsuba
+from arlight.core.colour import luminance
+from arlight.core.pointcloud_io import PointCloud
+from arlight.nei.differential_background import kept_slots, sum_per_point
+from arlight.nei.distance_impostor import HIDDEN_MARGIN, HIDDEN_TOLERANCE
+from arlight.nei.surface_sampling import lane_rng
+
+THRESHOLD_FACTOR = 4.0
+"""The default threshold, in multiples of the cloud's median luminance."""
+NEIGHBOURS = 8
+"""The neighbour whose distance sets the radius a light's area is counted in."""
+
+
+@dataclass
+class ExtractedLights:
+    """K lights: positions, normals (unit), radiance (the excess, reference space): (K, 3)
+    float32; area: (K,) square metres; threshold: the luminance each gave up above."""
+
+    positions: np.ndarray
+    normals: np.ndarray
+    radiance: np.ndarray
+    area: np.ndarray
+    threshold: float
+
+    def __len__(self) -> int:
+        return len(self.positions)
+
+    @classmethod
+    def split(cls, cloud: PointCloud, threshold: float | None = None) -> tuple["ExtractedLights", PointCloud]:
+        """The lights above ``threshold`` (luminance, reference space; default THRESHOLD_FACTOR
+        times the median of the lit samples) and the cloud with their excess taken out."""
+        lum = luminance(cloud.radiance).astype(np.float64)
+        if threshold is None:
+            lit = lum[lum > 0]
+            threshold = THRESHOLD_FACTOR * float(np.median(lit)) if len(lit) else np.inf
+        bright = np.flatnonzero(lum > threshold)
+        kept = np.ones(len(cloud))
+        kept[bright] = threshold / lum[bright]
+        dimmed = (cloud.radiance * kept[:, None]).astype(np.float32)
+        area = np.zeros(0)
+        if len(bright) and len(cloud) > 1:
+            tree, at = cKDTree(cloud.positions), cloud.positions[bright]
+            distance, _ = tree.query(at, k=min(NEIGHBOURS, len(cloud) - 1) + 1)
+            radius = 2.0 * distance[:, -1]
+            area = np.pi * radius**2 / tree.query_ball_point(at, radius, return_length=True)
+        lights = cls(cloud.positions[bright], cloud.normals[bright], cloud.radiance[bright] - dimmed[bright],
+                     area.astype(np.float32), float(threshold))
+        return lights, PointCloud(cloud.positions, cloud.normals, dimmed, cloud.confidence, cloud.clipped)
+
+    @property
+    def power(self) -> np.ndarray:
+        """(K,) luminance times area: what lights are drawn in proportion to (W/sr in luminance)."""
+        return luminance(self.radiance) * self.area
+
+
+class DeviceLights:
+    """:class:`ExtractedLights` on the device, with the distribution they are drawn from: weight
+    is radiance x area / probability (mi.Vector3f, RGB), the factor of a drawn light's contribution."""
+
+    def __init__(self, lights: ExtractedLights) -> None:
+        mi = mitsuba()
+        power = lights.power.astype(np.float64)
+        self.count = len(lights)
+        self.positions = self.normals = self.weight = self.distribution = None
+        if self.count:
+            self.positions = device_arrays.points(lights.positions)
+            self.normals = device_arrays.vectors(lights.normals)
+            weight = lights.radiance * (power.sum() / np.maximum(luminance(lights.radiance), 1e-12))[:, None]
+            self.weight = device_arrays.vectors(weight)
+            self.distribution = mi.DiscreteDistribution(mi.Float(power.astype(np.float32)))
+
+
+def light_irradiance(positions: np.ndarray, normals: np.ndarray, lights: DeviceLights, visibility, samples: int,
+                     seed: int = 0, offset: float = 0.01) -> np.ndarray:
+    """What the lights add to the mean radiance material estimation divides by, E / pi ``(P, 3)``
+    at P points (positions, unit normals ``(P, 3)``), from ``samples`` shadow rays each, drawn in
+    proportion to the lights' power; ``visibility`` (DIT or VCT) tells whether a real surface
+    hides a light."""
+    import drjit as dr
+
+    mi = mitsuba()
+    count = len(positions)
+    if count == 0 or lights.count == 0:
+        return np.zeros((count, 3))
+    n = device_arrays.vectors(normals)
+    origins = device_arrays.points(positions) + n * offset
+
+    def body(k, total, rng):
+        j = lights.distribution.sample(rng.next_float32())
+        to_light = dr.gather(mi.Point3f, lights.positions, j) - origins
+        distance = dr.norm(to_light)
+        w = to_light / distance
+        facing = dr.dot(n, w) > 0
+        real = visibility.query(origins, w, dr.zeros(mi.Float, count))
+        seen = facing & (real.distance >= distance * (1.0 - HIDDEN_TOLERANCE) - HIDDEN_MARGIN)
+        geometry = dr.dot(n, w) * dr.abs(dr.dot(dr.gather(mi.Vector3f, lights.normals, j), w)) / dr.square(distance)
+        return k + 1, total + dr.select(seen, geometry, 0.0) * dr.gather(mi.Vector3f, lights.weight, j), rng
+
+    _, total, _ = dr.while_loop((mi.UInt32(0), dr.zeros(mi.Vector3f, count), lane_rng(count, seed)),
+                                lambda k, total, rng: k < samples, body, labels=("k", "total", "rng"),
+                                label="light irradiance")
+    return device_arrays.host(total) / (np.pi * samples)
+
+
+@dataclass
+class LightShadowPlan:
+    """The light samples of P surface points whose shadow rays enter the object's box: hits
+    ``(P,)`` int; origins and normals (device, P lanes); the drawn light of each kept sample
+    (device, ``samples`` slots per point, the first hits[p] of each filled)."""
+
+    samples: int
+    origins: object
+    normals: object
+    light: object
+    hits: np.ndarray
+
+    @classmethod
+    def draw(cls, positions: np.ndarray, normals: np.ndarray, lights: DeviceLights, volume, samples: int,
+             seed: int = 0, offset: float = 0.01) -> "LightShadowPlan":
+        """Draw ``samples`` lights per point (positions, unit normals ``(P, 3)``) in proportion to
+        their power; keep those in front of the point whose ray to the light enters ``volume``'s
+        box before the light."""
+        import drjit as dr
+
+        mi = mitsuba()
+        count = len(positions)
+        if count == 0 or lights.count == 0:
+            return cls(samples, None, None, None, np.zeros(count, np.int64))
+        n = device_arrays.vectors(normals)
+        origins = device_arrays.points(positions) + n * offset
+        light = dr.zeros(mi.UInt32, count * samples)
+        first = dr.arange(mi.UInt32, count) * samples
+
+        def body(k, hits, rng):
+            j = lights.distribution.sample(rng.next_float32())
+            to_light = dr.gather(mi.Point3f, lights.positions, j) - origins
+            distance = dr.norm(to_light)
+            t_enter, _, in_box = volume.box_interval(origins, to_light / distance)
+            kept = in_box & (t_enter < distance) & (dr.dot(n, to_light) > 0)
+            dr.scatter(light, j, first + hits, kept)
+            return k + 1, dr.select(kept, hits + 1, hits), rng
+
+        _, hits, _ = dr.while_loop((mi.UInt32(0), dr.zeros(mi.UInt32, count), lane_rng(count, seed)),
+                                   lambda k, hits, rng: k < samples, body, labels=("k", "hits", "rng"),
+                                   label="light samples")
+        dr.eval(origins, n, light, hits)
+        return cls(samples, origins, n, light, np.asarray(hits).astype(np.int64))
+
+    @property
+    def affected(self) -> np.ndarray:
+        """Points with a light sample through the object's box: (P,) bool."""
+        return self.hits > 0
+
+    def trace(self, reflectance: np.ndarray, lights: DeviceLights, volume, environment) -> np.ndarray:
+        """Delta L ``(P, 3)`` (reference space) of the lights the object blocks, given the points'
+        reflectance ``(P, 3)``: rho / pi times the mean over the drawn samples of minus the
+        blocked light's radiance x area / probability x cos x cos' / d^2. A ray counts where
+        ``environment`` (its distance along the ray; DIT or VCT, not EM, whose distances are the
+        impostor centre's) sees the light: a real surface in front of it hides it from the point
+        whether or not the object is there."""
+        import drjit as dr
+
+        mi = mitsuba()
+        count = len(self.hits)
+        if not self.hits.any():
+            return np.zeros((count, 3))
+        owner, slot = kept_slots(self.hits, self.samples)
+        index = device_arrays.uints(owner)
+        o, n = device_arrays.take(self.origins, index), device_arrays.take(self.normals, index)
+        j = dr.gather(mi.UInt32, self.light, device_arrays.uints(slot))
+        to_light = dr.gather(mi.Point3f, lights.positions, j) - o
+        distance = dr.norm(to_light)
+        w = to_light / distance
+        real = environment.query(o, w, dr.zeros(mi.Float, dr.width(w)))
+        seen = real.distance >= distance * (1.0 - HIDDEN_TOLERANCE) - HIDDEN_MARGIN
+        blocked = 1.0 - volume.march(o, w, dr.zeros(mi.Float, dr.width(w)), t_limit=distance).transmittance
+        geometry = dr.dot(n, w) * dr.abs(dr.dot(dr.gather(mi.Vector3f, lights.normals, j), w)) / dr.square(distance)
+        change = dr.select(seen, -blocked * geometry, 0.0) * dr.gather(mi.Vector3f, lights.weight, j)
+        sums = sum_per_point(owner, device_arrays.host(change), count)
+        return reflectance * sums / (np.pi * self.samples)
