@@ -7,7 +7,9 @@ colours with C_t^-1.
 The environment representation answers every query: ``em`` (environment map of a distance
 impostor at the object's centre; material estimation uses impostor tracing, as EM cannot
 serve it), ``dit`` (distance impostor tracing) or ``vct`` (voxel cone tracing of the scene's
-volume). ``progressive`` passes re-render the object, materials and difference with new seeds
+volume). Beyond the thesis, the cloud's bright lights are sampled apart with shadow rays
+(``light_samples``, :mod:`arlight.nei.light_sources`): the cones then read the environment
+without them. ``progressive`` passes re-render the object, materials and difference with new seeds
 and sub-pixel jitter and average them.
 """
 
@@ -104,7 +106,7 @@ class Augmenter:
         self.gcamera = self.pipeline.gcamera
         with self.timer.step("build_representation"):
             self.environment, self.material_environment = self._representation(self.pipeline.grid, cloud)
-            self.lights, self.hidden_environment = None, self.environment
+            self.lights, self.hidden_environment, self.visibility = None, self.environment, None
             if settings.light_samples > 0:
                 lights, dimmed = ExtractedLights.split(cloud, settings.light_threshold)
                 self.lights = DeviceLights(lights)

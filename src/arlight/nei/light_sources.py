@@ -10,8 +10,13 @@ distance to its NEIGHBOURS-th nearest; pi r_k^2 / k alone gave a regular lattice
 area). Cones then read an environment without the excess, and each surface point
 draws lights in proportion to their power and sends a shadow ray through the object to each
 (:class:`LightShadowPlan`): what the object takes of the excess comes from rays to where it is,
-instead of from the blurred lookups of the few cones that meet it. The split changes no
-radiance: environment plus lights is the cloud.
+instead of from the blurred lookups of the few cones that meet it. Material estimation adds
+the lights' irradiance from the same kind of rays (:func:`light_irradiance`): with the lights
+read by cones there and by rays here, the estimated reflectance and the blocked light no longer
+matched, and VCT's error from the true radiance went from 66 to 100 %. The split changes no
+radiance: environment plus lights is the cloud. On the office (``med``, 8 samples) the
+difference image's error from the capture fell from 54 to 48 % (DIT), 54 to 50 % (EM) and 73 to
+58 % (VCT); from the true radiance from 46 to 42, 46 to 42 and 66 to 48 % (docs/rendering.md).
 """
 
 from __future__ import annotations
