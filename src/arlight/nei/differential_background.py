@@ -66,19 +66,17 @@ class DifferentialPlan:
         directions, solid_angle = dr.zeros(mi.Vector3f, count * cache), dr.zeros(mi.Float, count * cache)
         first = dr.arange(mi.UInt32, count) * cache
 
-        def body(k, hits, rng):
+        def candidate(hits, rng):
             w, cone = surface_cone(n, rng, samples, horizon)
             _, _, in_box = volume.box_interval(origins, w)
             kept = in_box & (hits < cache)
             dr.scatter(directions, w, first + hits, kept)
             dr.scatter(solid_angle, cone, first + hits, kept)
-            return k + 1, dr.select(in_box, hits + 1, hits), rng
+            return in_box
 
-        _, hits, _ = dr.while_loop((mi.UInt32(0), dr.zeros(mi.UInt32, count), lane_rng(count, seed)),
-                                   lambda k, hits, rng: k < samples, body, labels=("k", "hits", "rng"),
-                                   label="differential candidates")
-        dr.eval(origins, directions, solid_angle, hits)
-        return cls(samples, cache, origins, directions, solid_angle, np.asarray(hits).astype(np.int64))
+        hits = count_per_point(count, samples, seed, candidate, "differential candidates")
+        dr.eval(origins, directions, solid_angle)
+        return cls(samples, cache, origins, directions, solid_angle, hits)
 
     @property
     def affected(self) -> np.ndarray:
@@ -121,6 +119,23 @@ class DifferentialPlan:
         sums = sum_per_point(owner, device_arrays.host(change), count)
         weight = np.where(traced > 0, self.hits / np.maximum(traced, 1), 0.0)
         return reflectance * sums * (weight / self.samples)[:, None]
+
+
+def count_per_point(count: int, samples: int, seed: int, draw, label: str) -> np.ndarray:
+    """Run ``draw(hits, rng)`` ``samples`` times on ``count`` lanes, one per point, each with its
+    own random stream (:func:`lane_rng` of ``seed``); ``draw`` stores what it keeps at slot
+    ``hits`` of its point and returns which lanes to count (mi.Bool). Returns the counts
+    ``(count,)`` int64. ``label`` names the loop in Dr.Jit's kernels."""
+    import drjit as dr
+
+    mi = mitsuba()
+
+    def body(k, hits, rng):
+        return k + 1, dr.select(draw(hits, rng), hits + 1, hits), rng
+
+    _, hits, _ = dr.while_loop((mi.UInt32(0), dr.zeros(mi.UInt32, count), lane_rng(count, seed)),
+                               lambda k, hits, rng: k < samples, body, labels=("k", "hits", "rng"), label=label)
+    return np.asarray(hits).astype(np.int64)
 
 
 def kept_slots(kept: np.ndarray, slots: int) -> tuple[np.ndarray, np.ndarray]:

@@ -30,7 +30,7 @@ from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
 from arlight.core.colour import luminance
 from arlight.core.pointcloud_io import PointCloud
-from arlight.nei.differential_background import kept_slots, sum_per_point
+from arlight.nei.differential_background import count_per_point, kept_slots, sum_per_point
 from arlight.nei.distance_impostor import HIDDEN_MARGIN, HIDDEN_TOLERANCE
 from arlight.nei.surface_sampling import lane_rng
 
@@ -160,20 +160,18 @@ class LightShadowPlan:
         light = dr.zeros(mi.UInt32, count * samples)
         first = dr.arange(mi.UInt32, count) * samples
 
-        def body(k, hits, rng):
+        def sample(hits, rng):
             j = lights.distribution.sample(rng.next_float32())
             to_light = dr.gather(mi.Point3f, lights.positions, j) - origins
             distance = dr.norm(to_light)
             t_enter, _, in_box = volume.box_interval(origins, to_light / distance)
             kept = in_box & (t_enter < distance) & (dr.dot(n, to_light) > 0)
             dr.scatter(light, j, first + hits, kept)
-            return k + 1, dr.select(kept, hits + 1, hits), rng
+            return kept
 
-        _, hits, _ = dr.while_loop((mi.UInt32(0), dr.zeros(mi.UInt32, count), lane_rng(count, seed)),
-                                   lambda k, hits, rng: k < samples, body, labels=("k", "hits", "rng"),
-                                   label="light samples")
-        dr.eval(origins, n, light, hits)
-        return cls(samples, origins, n, light, np.asarray(hits).astype(np.int64))
+        hits = count_per_point(count, samples, seed, sample, "light samples")
+        dr.eval(origins, n, light)
+        return cls(samples, origins, n, light, hits)
 
     @property
     def affected(self) -> np.ndarray:
