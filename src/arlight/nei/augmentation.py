@@ -131,8 +131,10 @@ class Augmenter:
 
     def render(self, frame: Frame, seed: int = 0) -> AugmentedFrame:
         """Augment one frame; its steps are timed into :attr:`timer`, once per frame each. Each
-        frame draws its own random streams; ``seed`` picks another set of them (the same frame
-        and seed give the same picture)."""
+        frame draws its own random streams; ``seed`` picks another set of them. The colour
+        compensation carries over: C_t is estimated against C_{t-1}, so the same frame and seed
+        after other frames can give another picture (rendering frame 52 of the office twice moved
+        C by up to 0.01)."""
         frame_timer = self.pipeline.timer = StepTimer()
         try:
             return self._render(frame, seed, frame_timer)
