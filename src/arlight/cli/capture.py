@@ -34,13 +34,13 @@ def capture(
     except CaptureError as error:
         console.print(f"[red]error:[/red] {error}")
         raise typer.Exit(1) from error
-    write_reconstruction(result, out, cap)
+    cloud = write_reconstruction(result, out, cap)
     console.print(result.timer.table("acquisition (thesis table 7.1)"))
     statuses = [r.compensation.status for r in result.results]
     console.print(f"{len(result.pipeline.grid)} environment samples; frames ok {statuses.count('ok')}, "
                   f"approximated {statuses.count('approximated')}, failed {statuses.count('failed')}; "
                   f"{cap.skipped_summary()}")
-    note = result.pipeline.grid.cloud().clipping_note()
+    note = cloud.clipping_note()
     if note:
         console.print(f"[yellow]note:[/yellow] {note}")
     console.print(f"wrote {out / 'points.ply'}, {out / 'compensation.json'}, {out / 'timing.json'}")

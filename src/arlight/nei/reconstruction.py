@@ -20,7 +20,7 @@ import numpy as np
 
 from arlight.capture.frame import Capture
 from arlight.core.image_io import write_image
-from arlight.core.pointcloud_io import write_ply
+from arlight.core.pointcloud_io import PointCloud, write_ply
 from arlight.core.timing import StepTimer
 from arlight.nei.acquisition import AcquisitionPipeline, AcquisitionSettings, FrameResult
 
@@ -57,8 +57,9 @@ def reconstruct(capture: Capture, settings: AcquisitionSettings = AcquisitionSet
     return Reconstruction(pipeline, results, frame_ms, depth_frames)
 
 
-def write_reconstruction(reconstruction: Reconstruction, out: Path, capture: Capture) -> None:
-    """Write points.ply, reconstruction.json, compensation.json and timing.json under ``out``."""
+def write_reconstruction(reconstruction: Reconstruction, out: Path, capture: Capture) -> PointCloud:
+    """Write points.ply, reconstruction.json, compensation.json and timing.json under ``out``;
+    returns the point cloud written."""
     out.mkdir(parents=True, exist_ok=True)
     cloud = reconstruction.pipeline.grid.cloud()
     write_ply(out / "points.ply", cloud)
@@ -82,6 +83,7 @@ def write_reconstruction(reconstruction: Reconstruction, out: Path, capture: Cap
         "frame_ms_avg": float(times.mean()),
         "frame_ms_depth": float(times[depth].mean()) if depth.any() else None,
         "points": len(reconstruction.pipeline.grid)}, indent=1))
+    return cloud
 
 
 def corrected_frame_writer(out: Path) -> Callable[[int, FrameResult, AcquisitionPipeline], None]:
