@@ -98,6 +98,27 @@ class DeviceLights:
             self.weight = device_arrays.vectors(weight)
             self.distribution = mi.DiscreteDistribution(mi.Float(power.astype(np.float32)))
 
+    def towards(self, origins, j):
+        """Unit directions (mi.Vector3f) and distances (mi.Float, metres) from ``origins`` to lights ``j``."""
+        import drjit as dr
+
+        to_light = dr.gather(mitsuba().Point3f, self.positions, j) - origins
+        distance = dr.norm(to_light)
+        return to_light / distance, distance
+
+    def received(self, origins, normals, j, w, distance, visibility):
+        """What light ``j`` sends to surface points (``origins``, unit ``normals``) along ``w``
+        over ``distance`` when nothing blocks it, weighted for its probability: radiance x area /
+        probability x cos x cos' / d^2 (mi.Vector3f), 0 where ``visibility`` (DIT or VCT: its
+        distance along the ray) finds a real surface in front of the light."""
+        import drjit as dr
+
+        mi = mitsuba()
+        real = visibility.query(origins, w, dr.zeros(mi.Float, dr.width(w)))
+        seen = real.distance >= distance * (1.0 - HIDDEN_TOLERANCE) - HIDDEN_MARGIN
+        geometry = dr.dot(normals, w) * dr.abs(dr.dot(dr.gather(mi.Vector3f, self.normals, j), w)) / dr.square(distance)
+        return dr.select(seen, geometry, 0.0) * dr.gather(mi.Vector3f, self.weight, j)
+
 
 def light_irradiance(positions: np.ndarray, normals: np.ndarray, lights: DeviceLights, visibility, samples: int,
                      seed: int = 0, offset: float = 0.01) -> np.ndarray:
@@ -116,14 +137,9 @@ def light_irradiance(positions: np.ndarray, normals: np.ndarray, lights: DeviceL
 
     def body(k, total, rng):
         j = lights.distribution.sample(rng.next_float32())
-        to_light = dr.gather(mi.Point3f, lights.positions, j) - origins
-        distance = dr.norm(to_light)
-        w = to_light / distance
-        facing = dr.dot(n, w) > 0
-        real = visibility.query(origins, w, dr.zeros(mi.Float, count))
-        seen = facing & (real.distance >= distance * (1.0 - HIDDEN_TOLERANCE) - HIDDEN_MARGIN)
-        geometry = dr.dot(n, w) * dr.abs(dr.dot(dr.gather(mi.Vector3f, lights.normals, j), w)) / dr.square(distance)
-        return k + 1, total + dr.select(seen, geometry, 0.0) * dr.gather(mi.Vector3f, lights.weight, j), rng
+        w, distance = lights.towards(origins, j)
+        received = lights.received(origins, n, j, w, distance, visibility)
+        return k + 1, total + dr.select(dr.dot(n, w) > 0, received, 0.0), rng
 
     _, total, _ = dr.while_loop((mi.UInt32(0), dr.zeros(mi.Vector3f, count), lane_rng(count, seed)),
                                 lambda k, total, rng: k < samples, body, labels=("k", "total", "rng"),
@@ -162,10 +178,9 @@ class LightShadowPlan:
 
         def sample(hits, rng):
             j = lights.distribution.sample(rng.next_float32())
-            to_light = dr.gather(mi.Point3f, lights.positions, j) - origins
-            distance = dr.norm(to_light)
-            t_enter, _, in_box = volume.box_interval(origins, to_light / distance)
-            kept = in_box & (t_enter < distance) & (dr.dot(n, to_light) > 0)
+            w, distance = lights.towards(origins, j)
+            t_enter, _, in_box = volume.box_interval(origins, w)
+            kept = in_box & (t_enter < distance) & (dr.dot(n, w) > 0)
             dr.scatter(light, j, first + hits, kept)
             return kept
 
@@ -195,13 +210,8 @@ class LightShadowPlan:
         index = device_arrays.uints(owner)
         o, n = device_arrays.take(self.origins, index), device_arrays.take(self.normals, index)
         j = dr.gather(mi.UInt32, self.light, device_arrays.uints(slot))
-        to_light = dr.gather(mi.Point3f, lights.positions, j) - o
-        distance = dr.norm(to_light)
-        w = to_light / distance
-        real = environment.query(o, w, dr.zeros(mi.Float, dr.width(w)))
-        seen = real.distance >= distance * (1.0 - HIDDEN_TOLERANCE) - HIDDEN_MARGIN
+        w, distance = lights.towards(o, j)
         blocked = 1.0 - volume.march(o, w, dr.zeros(mi.Float, dr.width(w)), t_limit=distance).transmittance
-        geometry = dr.dot(n, w) * dr.abs(dr.dot(dr.gather(mi.Vector3f, lights.normals, j), w)) / dr.square(distance)
-        change = dr.select(seen, -blocked * geometry, 0.0) * dr.gather(mi.Vector3f, lights.weight, j)
+        change = -blocked * lights.received(o, n, j, w, distance, environment)
         sums = sum_per_point(owner, device_arrays.host(change), count)
         return reflectance * sums / (np.pi * self.samples)
