@@ -7,15 +7,18 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import trimesh
+from scipy.optimize import linprog
 
 from arlight.core import device_arrays, sh
 from arlight.core.backend import mitsuba
 from arlight.core.materials import ObjectMaterial
-from arlight.core.mesh import TriangleMesh
+from arlight.core.mesh import TriangleMesh, box_corners
 from arlight.core.pose import look_at
 from arlight.dnfi.client_renderer import ClientRenderer, ClientSettings
+from arlight.dnfi.light_culling import TileGrid, tll_ranges
 from arlight.dnfi.light_model import LightModel
 from arlight.dnfi.prt import indirect_radiance, transfer_coefficients
+from arlight.dnfi.shadow_maps import fit_frustum
 from arlight.world.builtin_scenes import builtin_scene
 from arlight.world.mobile_capture import pinhole_for
 
@@ -83,6 +86,49 @@ def test_culling_never_changes_the_image(client):
     assert evaluated["tll"] < evaluated["hemisphere"]
     assert np.abs(images["none"] - background).max() > 0.01  # the object and its shadows are there
 
+
+def test_tiled_light_list_ranges_are_the_depth_extremes_of_the_light_frustum_in_the_tile():
+    """Against linear programming (SciPy's HiGHS): each tile's depth range for a light is the
+    least and the greatest camera depth over the tile's pyramid (pixel corners, z >= 1 mm) cut
+    with the light's frustum (|x|, |y| <= tan_half z, near <= z <= far in the light's frame),
+    and a pair without a range is infeasible. One light sees the objects from beside the
+    camera, one from behind them, so that the camera is inside its frustum."""
+    camera = pinhole_for(64, 48, 60.0)
+    target = np.array([0.0, 0.5, 0.0])
+    box = box_corners(target - 0.3, target + 0.3)[None]
+    room = box_corners(np.array([-3.0, -2.0, -5.0]), np.array([3.0, 3.0, 5.0]))
+    light_behind = np.array([0.0, 1.5, -3.0])
+    eye = target + 0.9 * (target - light_behind)  # on the light's axis, past the objects
+    frusta = [fit_frustum(np.array([1.5, 2.4, 2.0]), box, room), fit_frustum(light_behind, box, room)]
+    world_from_camera = look_at(eye, target)
+    grid = TileGrid.from_depth(np.ones((camera.height, camera.width), np.float32), 16)
+    candidates = np.ones((grid.rows * grid.columns, len(frusta)), bool)
+    z_start, z_end = tll_ranges(grid, camera, world_from_camera, frusta, candidates)
+    met = 0
+    for tile in range(grid.rows * grid.columns):
+        row, column = divmod(tile, grid.columns)
+        x0, x1 = [(column * grid.tile - 0.5 + d - camera.cx) / camera.fx for d in (0, grid.tile)]
+        y0, y1 = [(row * grid.tile - 0.5 + d - camera.cy) / camera.fy for d in (0, grid.tile)]
+        # A p <= b over camera-space points p: x0 z <= x <= x1 z, likewise y, z >= 1 mm
+        pyramid = np.array([[-1, 0, x0], [1, 0, -x1], [0, -1, y0], [0, 1, -y1], [0, 0, -1]], float)
+        for j, f in enumerate(frusta):
+            light = f.light_from_world @ world_from_camera  # light frame from camera space
+            r, t = light[:3, :3], light[:3, 3]
+            rows = [r[0] - f.tan_half * r[2], -r[0] - f.tan_half * r[2], r[1] - f.tan_half * r[2],
+                    -r[1] - f.tan_half * r[2], -r[2], r[2]]
+            bounds = [f.tan_half * t[2] - t[0], f.tan_half * t[2] + t[0], f.tan_half * t[2] - t[1],
+                      f.tan_half * t[2] + t[1], t[2] - f.near, f.far - t[2]]
+            a = np.vstack([pyramid, rows])
+            b = np.concatenate([[0, 0, 0, 0, -1e-3], bounds])
+            low, high = (linprog([0, 0, sign], A_ub=a, b_ub=b, bounds=[(None, None)] * 3) for sign in (1.0, -1.0))
+            if low.status == 2:  # infeasible
+                assert z_end[tile, j] < z_start[tile, j], (tile, j)
+                continue
+            met += 1
+            assert abs(z_start[tile, j] - max(low.fun, 0.0)) < 1e-3 * (1 + low.fun), (tile, j)
+            assert abs(z_end[tile, j] + high.fun) < 1e-3 * (1 - high.fun), (tile, j)
+    assert 0 < met < 2 * grid.rows * grid.columns
+    assert np.all(z_start[:, 1] < 2e-3)  # the camera is inside the second frustum: it starts at its near plane
 
 def test_the_thesis_shader_gives_the_same_image_with_more_lookups(client):
     """The kernel without early-outs reads both maps at every facing pair: the same image as

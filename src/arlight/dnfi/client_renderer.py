@@ -186,7 +186,7 @@ class ClientRenderer:
         nearest = np.minimum(gbuffer.depth, layers[0].depth)
         grid = TileGrid.from_depth(nearest, self.settings.tile)
         lists = cull("tll", grid, self.camera, world_from_camera, model.positions.astype(np.float64),
-                     model.normals.astype(np.float64), self.maps.frusta)
+                     model.normals.astype(np.float64), self.maps.frusta, depth_bounds=False)
         radiance = opaque.radiance.copy()
         alpha = self.settings.alpha
         evaluated, tests = opaque.evaluated, opaque.visibility_tests

@@ -82,14 +82,15 @@ class _LightConstants:
     bias: float
 
     @classmethod
-    def upload(cls, model: LightModel, maps: ShadowMaps, lists: LightLists) -> "_LightConstants":
+    def upload(cls, model: LightModel, maps: ShadowMaps, lists: LightLists, ranges: bool = True) -> "_LightConstants":
+        """ranges: False leaves out the lists' depth ranges."""
         count, tiles = model.count, len(lists.offsets) - 1
         words = -(-count // 32)
         tile_of_entry = np.repeat(np.arange(tiles), np.diff(lists.offsets))
         listed = np.zeros((tiles, words * 32), np.uint32)
         listed[tile_of_entry, lists.lights] = 1
         masks = (listed.reshape(tiles, words, 32) << np.arange(32, dtype=np.uint32)).sum(axis=2, dtype=np.uint32)
-        ranged = bool(np.any(lists.z_start > 0) or np.any(np.isfinite(lists.z_end)))
+        ranged = ranges and bool(np.any(lists.z_start > 0) or np.any(np.isfinite(lists.z_end)))
         z_start = z_end = None
         if ranged:
             dense_start = np.full((tiles, count), np.inf, np.float32)
@@ -134,7 +135,10 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
     tiles = _pixel_tiles(h, w, grid.tile)
     listed = np.diff(lists.offsets)[tiles]  # the lights each pixel's list holds (H W,)
     lit = np.isfinite(gbuffer.depth.ravel()) & (listed > 0)
-    lights = _LightConstants.upload(model, maps, lists)
+    # the early-out kernel's frustum test holds the lists' depth-range test (a real pixel in the
+    # light's frustum is in its range, a virtual one in every frustum); its two gathers a pair
+    # cost more than they saved (70 against 62 ms at 960x540, 2-core Xeon)
+    lights = _LightConstants.upload(model, maps, lists, ranges=not early_out)
     glossy = materials is not None and any(m.kind != "lambert" for m in materials)
     material_data = device_arrays.floats(material_table(materials).ravel()) if glossy else None
     camera = mi.Point3f(*[dr.opaque(mi.Float, float(v)) for v in (np.zeros(3) if eye is None else eye)])

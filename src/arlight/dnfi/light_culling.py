@@ -14,8 +14,9 @@ and farthest depth in it. A VAL matters to a tile only if it can change a pixel 
   z_end] in which the light frustum crosses the tile: the exact range of the intersection of the
   two convex volumes, entered through the light frustum's front faces and left through its back
   faces (a camera inside a light frustum starts the range at 0, as the thesis's face counting
-  does). Pixels outside their light's range skip it, so no G-buffer depth bounds are needed
-  (forward shading).
+  does). Pixels outside their light's range skip it, so forward shading needs no G-buffer;
+  with a depth pre-pass (the opaque frame's G-buffer) a light whose range misses the depth
+  bounds of the tile's surfaces is dropped as well.
 
 All tests are conservative: they only drop lights whose contribution is zero. The lists are
 compacted per tile: ``offsets`` (tiles + 1) into ``lights``, ``z_start``, ``z_end``.
@@ -23,6 +24,7 @@ compacted per tile: ``offsets`` (tiles + 1) into ``lights``, ``z_start``, ``z_en
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Literal
 
@@ -161,19 +163,20 @@ def pair_tests(corners: np.ndarray, positions: np.ndarray, normals: np.ndarray, 
     return np.asarray(front).reshape(tiles, count), np.asarray(npc).reshape(tiles, count)
 
 
-def _frustum_planes(frustum: LightFrustum) -> np.ndarray:
-    """The light frustum as 6 inward half-spaces n.x + d >= 0 in world space: (6, 4)."""
-    c = frustum.corners()  # near: (-,-), (+,-), (-,+), (+,+); far likewise
-    centre = c.mean(axis=0)
-    faces = [(0, 1, 3), (4, 6, 7), (0, 2, 6), (1, 5, 7), (0, 4, 5), (2, 3, 7)]
-    planes = []
-    for a, b, d in faces:
-        n = np.cross(c[b] - c[a], c[d] - c[a])
-        n /= np.linalg.norm(n)
-        if np.dot(n, centre - c[a]) < 0:
-            n = -n
-        planes.append([*n, -np.dot(n, c[a])])
-    return np.asarray(planes)
+FRUSTUM_FACES = np.array([(0, 1, 3), (4, 6, 7), (0, 2, 6), (1, 5, 7), (0, 4, 5), (2, 3, 7)])
+
+
+def frustum_planes(corners: np.ndarray) -> np.ndarray:
+    """Light frusta given by their corners (M, 8, 3) (near face first, see
+    :attr:`LightFrustum.corners`) as 6 inward half-spaces n.x + d >= 0 each: (M, 6, 4), all at
+    once (NumPy's cross product of two 3-vectors costs 90 us a call: a loop over the faces of
+    32 frusta took 30 ms a frame)."""
+    a, b, d = (corners[:, FRUSTUM_FACES[:, k]] for k in range(3))  # (M, 6, 3)
+    normal = np.cross(b - a, d - a)
+    normal /= np.linalg.norm(normal, axis=2, keepdims=True)
+    outward = np.sum(normal * (corners.mean(axis=1, keepdims=True) - a), axis=2) < 0
+    normal = np.where(outward[..., None], -normal, normal)
+    return np.concatenate([normal, -np.sum(normal * a, axis=2, keepdims=True)], axis=2)
 
 
 FRUSTUM_EDGES = np.array([[0, 1], [1, 3], [3, 2], [2, 0], [4, 5], [5, 7], [7, 6], [6, 4],
@@ -189,9 +192,6 @@ def tll_ranges(grid: TileGrid, camera: PinholeCamera, world_from_camera: np.ndar
     frustum's corners inside the pyramid, its edges crossing the pyramid's faces, the pyramid's
     edges crossing its faces, and the pyramid's near corners (when the camera is inside the
     light frustum)."""
-    mi = mitsuba()
-    import drjit as dr
-
     tiles, lights = candidates.shape
     z_start = np.full((tiles, lights), np.inf)
     z_end = np.full((tiles, lights), -np.inf)
@@ -202,18 +202,37 @@ def tll_ranges(grid: TileGrid, camera: PinholeCamera, world_from_camera: np.ndar
     if len(pair_tile) == 0:
         return z_start, z_end
     camera_from_world = np.linalg.inv(world_from_camera)
-    table = np.zeros((lights, 48))
-    for j, frustum in enumerate(frusta):
-        if frustum.everywhere:
-            continue
-        corners = frustum.corners() @ camera_from_world[:3, :3].T + camera_from_world[:3, 3]
-        planes = _frustum_planes(frustum)
-        planes_cam = np.concatenate([planes[:, :3] @ world_from_camera[:3, :3],
-                                     (planes[:, :3] @ world_from_camera[:3, 3] + planes[:, 3])[:, None]], axis=1)
-        table[j] = np.concatenate([corners.ravel(), planes_cam.ravel()])
+    corners = np.stack([f.corners for f in frusta])  # (M, 8, 3) world
+    planes = frustum_planes(corners)
+    planes_camera = np.concatenate([planes[..., :3] @ world_from_camera[:3, :3],
+                                    planes[..., :3] @ world_from_camera[:3, 3:] + planes[..., 3:]], axis=2)
+    corners_camera = corners @ camera_from_world[:3, :3].T + camera_from_world[:3, 3]
+    table = np.concatenate([corners_camera.reshape(lights, 24), planes_camera.reshape(lights, 24)], axis=1)
     rays = grid.corner_rays(camera)  # (T, 4, 3), camera space, z = 1
-    tile_index, light_index = device_arrays.uints(pair_tile), device_arrays.uints(pair_light)
-    ray_data, light_data = device_arrays.floats(rays.ravel()), device_arrays.floats(table.ravel())
+    low, high = _frozen_ranges()(device_arrays.uints(pair_tile), device_arrays.uints(pair_light),
+                                 device_arrays.floats(rays.ravel()), device_arrays.floats(table.ravel()), near)
+    z_start[pair_tile, pair_light] = np.asarray(low)
+    z_end[pair_tile, pair_light] = np.asarray(high)
+    return z_start, z_end
+
+
+@functools.cache
+def _frozen_ranges():
+    """:func:`_ranges`, frozen (``dr.freeze``, made on first use): traced once, not per frame."""
+    import drjit as dr
+
+    return dr.freeze(_ranges)
+
+
+def _ranges(tile_index, light_index, ray_data, light_data, near: float):
+    """The kernel of :func:`tll_ranges`: for pairs of tiles ``tile_index`` and lights
+    ``light_index`` (mi.UInt32, P), from the tiles' corner rays ``ray_data`` (flat (T, 4, 3),
+    camera space) and the lights' camera-space corners and inward planes ``light_data`` (flat
+    (M, 48)), the depth range (low, high) of their intersection (mi.Float each, P; inf and -inf
+    where they do not meet)."""
+    mi = mitsuba()
+    import drjit as dr
+
     ray = [mi.Vector3f(*[dr.gather(mi.Float, ray_data, tile_index * 12 + r * 3 + c) for c in range(3)])
            for r in range(4)]
     centre = (ray[0] + ray[1] + ray[2] + ray[3]) * 0.25
@@ -226,7 +245,7 @@ def tll_ranges(grid: TileGrid, camera: PinholeCamera, world_from_camera: np.ndar
     plane = [[dr.gather(mi.Float, light_data, light_index * 48 + 24 + f * 4 + c) for c in range(4)] for f in range(6)]
     # tile planes as (normal, offset): four sides through the camera, then z >= near
     tile_planes = [(side, 0.0) for side in sides] + [(mi.Vector3f(0.0, 0.0, 1.0), -near)]
-    low, high = dr.full(mi.Float, np.inf, len(pair_tile)), dr.full(mi.Float, -np.inf, len(pair_tile))
+    low, high = mi.Float(np.inf), mi.Float(-np.inf)  # broadcast: a frozen kernel must not hold a width
 
     def consider(point, low, high):
         scale = 1e-5 * (1.0 + dr.abs(point.z))
@@ -251,9 +270,7 @@ def tll_ranges(grid: TileGrid, camera: PinholeCamera, world_from_camera: np.ndar
             low, high = consider(ray[r] * dr.maximum(t, 0.0), low, high)
         low, high = consider(ray[r] * near, low, high)
     dr.eval(low, high)
-    z_start[pair_tile, pair_light] = np.asarray(low)
-    z_end[pair_tile, pair_light] = np.asarray(high)
-    return z_start, z_end
+    return low, high
 
 
 def screen_bounds_mask(grid: TileGrid, camera: PinholeCamera, world_from_camera: np.ndarray,
@@ -261,26 +278,24 @@ def screen_bounds_mask(grid: TileGrid, camera: PinholeCamera, world_from_camera:
     """(tiles, M): the tile lies within the screen bounding box (one tile of margin) of the light
     frustum's projected corners; every tile where a corner is behind the camera."""
     camera_from_world = np.linalg.inv(world_from_camera)
-    r, c = np.meshgrid(np.arange(grid.rows), np.arange(grid.columns), indexing="ij")
-    r, c = r.ravel(), c.ravel()
-    keep = np.ones((grid.rows * grid.columns, len(frusta)), bool)
-    for j, frustum in enumerate(frusta):
-        if frustum.everywhere:
-            continue
-        local = frustum.corners() @ camera_from_world[:3, :3].T + camera_from_world[:3, 3]
-        if np.any(local[:, 2] <= 1e-6):
-            continue
-        x = camera.fx * local[:, 0] / local[:, 2] + camera.cx
-        y = camera.fy * local[:, 1] / local[:, 2] + camera.cy
-        c0, c1 = np.floor((x.min() + 0.5) / grid.tile) - 1, np.floor((x.max() + 0.5) / grid.tile) + 1
-        r0, r1 = np.floor((y.min() + 0.5) / grid.tile) - 1, np.floor((y.max() + 0.5) / grid.tile) + 1
-        keep[:, j] = (c >= c0) & (c <= c1) & (r >= r0) & (r <= r1)
-    return keep
+    local = np.stack([f.corners for f in frusta]) @ camera_from_world[:3, :3].T + camera_from_world[:3, 3]
+    unbounded = np.array([f.everywhere for f in frusta], bool) | np.any(local[..., 2] <= 1e-6, axis=1)
+    z = np.where(unbounded[:, None], 1.0, local[..., 2])
+    x, y = camera.fx * local[..., 0] / z + camera.cx, camera.fy * local[..., 1] / z + camera.cy  # (M, 8)
+    c0, c1 = np.floor((x.min(axis=1) + 0.5) / grid.tile) - 1, np.floor((x.max(axis=1) + 0.5) / grid.tile) + 1
+    r0, r1 = np.floor((y.min(axis=1) + 0.5) / grid.tile) - 1, np.floor((y.max(axis=1) + 0.5) / grid.tile) + 1
+    r, c = np.divmod(np.arange(grid.rows * grid.columns), grid.columns)
+    keep = (c[:, None] >= c0) & (c[:, None] <= c1) & (r[:, None] >= r0) & (r[:, None] <= r1)
+    return keep | unbounded[None, :]
 
 
 def cull(strategy: Strategy, grid: TileGrid, camera: PinholeCamera, world_from_camera: np.ndarray,
-         positions: np.ndarray, normals: np.ndarray, frusta: list[LightFrustum]) -> LightLists:
-    """The per-tile light lists of ``strategy`` for VALs at ``positions`` with ``normals`` (M, 3)."""
+         positions: np.ndarray, normals: np.ndarray, frusta: list[LightFrustum],
+         depth_bounds: bool = True) -> LightLists:
+    """The per-tile light lists of ``strategy`` for VALs at ``positions`` with ``normals`` (M, 3).
+    depth_bounds: ``tll`` also drops the lights whose depth range misses the tile's depth bounds
+    (the grid's surfaces, as a depth pre-pass gives them to forward shading); False keeps every
+    light that meets the tile's pyramid (for surfaces the grid's bounds do not hold)."""
     count = len(positions)
     shows = np.isfinite(grid.z_min).ravel()
     if count == 0:
@@ -289,8 +304,14 @@ def cull(strategy: Strategy, grid: TileGrid, camera: PinholeCamera, world_from_c
         return LightLists.from_mask(np.repeat(shows[:, None], count, axis=1))
     if strategy == "tll":  # forward shading: the whole pyramid of each tile, depth from the lists
         keep = screen_bounds_mask(grid, camera, world_from_camera, frusta) & shows[:, None]
+        if depth_bounds:  # only pairs the tile frustum's tests keep need their exact range
+            front, npc = pair_tests(tile_corners_world(grid, camera, world_from_camera), positions, normals, frusta)
+            keep &= front & npc
         z_start, z_end = tll_ranges(grid, camera, world_from_camera, frusta, keep)
         keep = z_end >= z_start
+        if depth_bounds:  # in float32, as the shading kernel compares them
+            keep &= ((z_start.astype(np.float32) <= grid.z_max.ravel()[:, None])
+                     & (z_end.astype(np.float32) >= grid.z_min.ravel()[:, None]))
         return LightLists.from_mask(keep & shows[:, None], np.maximum(z_start, 0.0), z_end)
     if strategy not in ("hemisphere", "npc"):
         raise ValueError(f"unknown culling {strategy!r}: use {', '.join(STRATEGIES)}")

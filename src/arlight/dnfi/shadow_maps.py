@@ -16,6 +16,7 @@ outside a light's frustum V-hat is 1, as no virtual object is there to shadow it
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -37,7 +38,7 @@ class LightFrustum:
     far: float
     everywhere: bool = False
 
-    @property
+    @cached_property
     def light_from_world(self) -> np.ndarray:
         m = np.eye(4)
         m[:3, :3] = self.world_from_light[:3, :3].T
@@ -54,8 +55,9 @@ class LightFrustum:
                         (z - self.near) / (self.far - self.near)], axis=1)
         return npc, z
 
+    @cached_property
     def corners(self) -> np.ndarray:
-        """The frustum's 8 corners in world space (near face first)."""
+        """The frustum's 8 corners in world space (near face first): (8, 3)."""
         local = np.array([[sx * d * self.tan_half, sy * d * self.tan_half, d] for d in (self.near, self.far)
                           for sy in (-1, 1) for sx in (-1, 1)])
         return local @ self.world_from_light[:3, :3].T + self.world_from_light[:3, 3]
