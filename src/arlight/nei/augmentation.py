@@ -150,7 +150,7 @@ class Augmenter:
         rays = transform_directions(pose, self._rays)
         positions = pose[:3, 3] + rays * (depth / self._rays[:, 2])[:, None]
         normals = gbuffer.normal.reshape(-1, 3).astype(np.float64)
-        normals = np.where(np.sum(normals * rays, axis=1, keepdims=True) > 0, -normals, normals)
+        normals[np.einsum("ij,ij->i", normals, rays) > 0] *= -1.0  # facing the camera
         observed = corrected.reshape(-1, 3)
         rng = np.random.default_rng((frame.index, seed))
         object_sum, coverage_sum = np.zeros((h * w, 3)), np.zeros(h * w)
@@ -168,28 +168,28 @@ class Augmenter:
                 coverage_sum += mask
             background = np.flatnonzero(~mask & (depth > 0))
             with t.step("differential_background"):
-                plan = DifferentialPlan.draw(positions[background], normals[background], self.obj.volume,
-                                             q.differential_samples, q.cache, base + 1, s.offset,
-                                             self.environment.horizon)
+                # each fancy index of the image's (H W, 3) arrays costs 1 to 2 ms here: taken once
+                at, facing = positions[background], normals[background]
+                plan = DifferentialPlan.draw(at, facing, self.obj.volume, q.differential_samples, q.cache, base + 1,
+                                             s.offset, self.environment.horizon)
                 shadow_rays = None if self.lights is None else LightShadowPlan.draw(
-                    positions[background], normals[background], self.lights, self.obj.volume, s.light_samples,
-                    base + 4, s.offset)
+                    at, facing, self.lights, self.obj.volume, s.light_samples, base + 4, s.offset)
             affected = plan.affected if shadow_rays is None else plan.affected | shadow_rays.affected
             with t.step("material_estimation"):
                 rho = np.zeros((len(background), 3))
-                at, facing = positions[background][affected], normals[background][affected]
+                changed = background[affected]
+                at, facing = positions[changed], normals[changed]
                 direct = None if self.lights is None else light_irradiance(
                     at, facing, self.lights, self.visibility, s.light_samples, base + 5, s.offset)
-                rho[affected] = estimate_reflectance(at, facing, observed[background][affected],
-                                                     self.material_environment, q.material_samples, base + 2,
-                                                     s.offset, direct)
+                rho[affected] = estimate_reflectance(at, facing, observed[changed], self.material_environment,
+                                                     q.material_samples, base + 2, s.offset, direct)
             with t.step("differential_background"):
                 delta_sum[background] += plan.trace(rho, self.obj.volume, self.environment, base + 3,
                                                     self.hidden_environment)
                 if shadow_rays is not None:
                     delta_sum[background] += shadow_rays.trace(rho, self.lights, self.obj.volume, self.visibility)
                 background_passes[background] += 1
-            reflectance[background[affected]] = rho[affected]
+            reflectance[changed] = rho[affected]
         with t.step("compose"):
             coverage = (coverage_sum / s.progressive).reshape(h, w)
             object_radiance = (object_sum / np.maximum(coverage_sum, 1)[:, None]).reshape(h, w, 3)
