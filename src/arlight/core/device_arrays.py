@@ -44,6 +44,11 @@ def vectors(array: np.ndarray):
     return mitsuba().Vector3f(*[_owned(c) for c in np.asarray(array).T])
 
 
+def rays(origins: np.ndarray, directions: np.ndarray):
+    """(N, 3) origins and directions -> mi.Ray3f."""
+    return mitsuba().Ray3f(points(origins), vectors(directions))
+
+
 def floats(array: np.ndarray):
     """(N,) -> mi.Float."""
     return _owned(np.asarray(array))

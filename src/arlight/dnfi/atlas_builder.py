@@ -57,9 +57,7 @@ class AtlasMesh:
 
     def trace(self, origins: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Nearest hits of rays (N, 3): (distance (N,), uv (N, 2), hit (N,) bool)."""
-        mi = mitsuba()
-        o, d = origins.astype(np.float32), directions.astype(np.float32)
-        si = self.mitsuba_scene().ray_intersect(mi.Ray3f(mi.Point3f(*o.T), mi.Vector3f(*d.T)))
+        si = self.mitsuba_scene().ray_intersect(device_arrays.rays(origins, directions))
         return np.asarray(si.t), np.asarray(si.uv).T, np.asarray(si.is_valid())
 
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from arlight.core import cubemap, sh
+from arlight.core import cubemap, device_arrays, sh
 from arlight.core.backend import mitsuba
 from arlight.dnfi.atlas import RadianceAtlas
 from arlight.dnfi.atlas_builder import AtlasMesh, dilation_weights
@@ -32,9 +32,7 @@ def _object_scene(obj: VirtualObject):
 
 def _trace(scene, origins: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Distance (N,) (inf: miss) and the surface normal facing the ray (N, 3) of rays against ``scene``."""
-    mi = mitsuba()
-    o, d = origins.astype(np.float32), directions.astype(np.float32)
-    si = scene.ray_intersect(mi.Ray3f(mi.Point3f(*o.T), mi.Vector3f(*d.T)))
+    si = scene.ray_intersect(device_arrays.rays(origins, directions))
     hit = np.asarray(si.is_valid())
     normal = np.asarray(si.n).T.astype(np.float64)
     normal *= -np.sign(np.sum(normal * directions, axis=1, keepdims=True) + 1e-12)

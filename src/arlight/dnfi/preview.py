@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from arlight.core import sh
+from arlight.core import device_arrays, sh
 from arlight.core.backend import mitsuba
 from arlight.core.cameras import PinholeCamera, camera_rays, pixel_grid
 from arlight.core.mesh import TriangleMesh
@@ -24,10 +24,8 @@ class ObjectPreview:
     def render(self, model: LightModel, camera: PinholeCamera, world_from_camera: np.ndarray,
                object_index: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """Linear radiance (H, W, 3) and coverage mask (H, W) of the object."""
-        mi = mitsuba()
         origins, directions, _ = camera_rays(camera, world_from_camera, pixel_grid(camera.width, camera.height))
-        si = self.scene.ray_intersect(mi.Ray3f(mi.Point3f(*origins.T.astype(np.float32)),
-                                               mi.Vector3f(*directions.T.astype(np.float32))))
+        si = self.scene.ray_intersect(device_arrays.rays(origins, directions))
         hit = np.asarray(si.is_valid())
         points, normals = np.asarray(si.p).T[hit], np.asarray(si.sh_frame.n).T[hit]
         irradiance = model.irradiance(points, normals)

@@ -66,10 +66,6 @@ class Render:
         return float(self.noise.mean() / max(self.radiance.mean(), 1e-12))
 
 
-def _mi_rays(mi, origins: np.ndarray, directions: np.ndarray):
-    return mi.Ray3f(device_arrays.points(origins), device_arrays.vectors(directions))
-
-
 def _to_numpy(vector) -> np.ndarray:
     return np.asarray(vector).T.astype(np.float32)
 
@@ -176,7 +172,7 @@ class RealityRenderer:
             batch = min(per_launch, settings.spp - done)
             jitter = rng.uniform(-0.5, 0.5, (batch * count, 2))
             origins, directions, valid = camera_rays(camera, pose, np.tile(pixels, (batch, 1)) + jitter)
-            rays = _mi_rays(mi, origins, directions)
+            rays = device_arrays.rays(origins, directions)
             values = []
             for state in states:
                 state()
@@ -231,7 +227,7 @@ class RealityRenderer:
 
         scene = self.mitsuba_scene(content, overrides)
         origins, directions, valid = camera_rays(camera, world_from_camera, pixel_grid(camera.width, camera.height))
-        si = scene.ray_intersect(_mi_rays(mi, origins, directions), mi.RayFlags.All, coherent=True)
+        si = scene.ray_intersect(device_arrays.rays(origins, directions), mi.RayFlags.All, coherent=True)
         bsdf = si.bsdf()
         found, reflectance = si.is_valid(), bsdf.eval_diffuse_reflectance(si)
         has_gloss = mi.has_flag(bsdf.flags(), mi.BSDFFlags.Glossy)
