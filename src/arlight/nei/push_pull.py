@@ -5,14 +5,15 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+GROUP = 4
+"""Channels per OpenCV call: its area and linear resizing take at most 4 at sizes that are not
+exact halvings. The channels stay in contiguous groups through the pyramid: slicing and
+concatenating them at every level took more than half of the time."""
+
 
 def _resize(image: np.ndarray, size: tuple[int, int], interpolation: int) -> np.ndarray:
-    """cv2.resize for any channel count (OpenCV's area and linear modes take at most 4)."""
-    if image.ndim == 2:
-        return cv2.resize(image, size, interpolation=interpolation)
-    chunks = [cv2.resize(np.ascontiguousarray(image[..., i:i + 4]), size, interpolation=interpolation)
-              for i in range(0, image.shape[2], 4)]
-    return np.concatenate([c.reshape(size[1], size[0], -1) for c in chunks], axis=2)
+    """cv2.resize of an (H, W) or (H, W, C <= GROUP) image to ``size`` (W', H'), keeping its rank."""
+    return cv2.resize(image, size, interpolation=interpolation).reshape(size[1], size[0], *image.shape[2:])
 
 
 def push_pull(values: np.ndarray, weights: np.ndarray, levels: int = 8) -> tuple[np.ndarray, np.ndarray]:
@@ -25,25 +26,32 @@ def push_pull(values: np.ndarray, weights: np.ndarray, levels: int = 8) -> tuple
     """
     values = np.asarray(values, np.float32)
     weights = np.clip(np.asarray(weights, np.float32), 0.0, 1.0)
-    pyramid = [(values * weights[..., None], weights)]
+    pulled, scales = [weights], []  # the weights of each level, and what turns block means into its values
     for _ in range(levels):
-        sums, w = pyramid[-1]
-        h, wd = w.shape
+        h, wd = pulled[-1].shape
         if h < 2 or wd < 2:
             break
-        size = ((wd + 1) // 2, (h + 1) // 2)
-        block_sums = _resize(sums, size, cv2.INTER_AREA)
-        block_w = cv2.resize(w, size, interpolation=cv2.INTER_AREA)
+        block_w = _resize(pulled[-1], ((wd + 1) // 2, (h + 1) // 2), cv2.INTER_AREA)
         clipped = np.minimum(block_w * 4.0, 1.0)  # a 2x2 block with one measured pixel counts as measured
-        pyramid.append((block_sums * (clipped / np.maximum(block_w, 1e-12))[..., None], clipped))
-    sums, w = pyramid[-1]
-    filled = sums / np.maximum(w[..., None], 1e-12)
-    filled_w = w
-    for sums, w in reversed(pyramid[:-1]):
-        h, wd = w.shape
-        up = _resize(filled, (wd, h), cv2.INTER_LINEAR)
-        up_w = cv2.resize(filled_w, (wd, h), interpolation=cv2.INTER_NEAREST)
+        scales.append((clipped / np.maximum(block_w, 1e-12))[..., None])
+        pulled.append(clipped)
+    filled = [_fill(np.ascontiguousarray(values[..., i:i + GROUP]) * weights[..., None], pulled, scales)
+              for i in range(0, values.shape[2], GROUP)]
+    filled_w = pulled[-1]
+    for w in reversed(pulled[:-1]):
+        filled_w = np.maximum(w, _resize(filled_w, (w.shape[1], w.shape[0]), cv2.INTER_NEAREST))
+    return np.concatenate(filled, axis=2), filled_w
+
+
+def _fill(sums: np.ndarray, pulled: list[np.ndarray], scales: list[np.ndarray]) -> np.ndarray:
+    """Push-pull of one channel group's weighted values ``sums`` (H, W, C <= GROUP) over the
+    weights ``pulled`` of every level and their ``scales``."""
+    pyramid = [sums]
+    for w, scale in zip(pulled[1:], scales):
+        pyramid.append(_resize(pyramid[-1], (w.shape[1], w.shape[0]), cv2.INTER_AREA) * scale)
+    filled = pyramid[-1] / np.maximum(pulled[-1][..., None], 1e-12)
+    for level_sums, w in zip(reversed(pyramid[:-1]), reversed(pulled[:-1])):
+        up = _resize(filled, (w.shape[1], w.shape[0]), cv2.INTER_LINEAR)
         # the level's own mean (sums / w) weighted by w is its sums
-        filled = sums + up * (1.0 - w)[..., None]
-        filled_w = np.maximum(w, up_w)
-    return filled, filled_w
+        filled = level_sums + up * (1.0 - w)[..., None]
+    return filled
