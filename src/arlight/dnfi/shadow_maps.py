@@ -26,7 +26,7 @@ from arlight.core.backend import mitsuba
 SLICE = 16  # maps per slice (4 x 4)
 
 
-@dataclass
+@dataclass(frozen=True)  # frozen: its corners and light_from_world are cached
 class LightFrustum:
     """world_from_light: (4, 4), camera axes (x right, y down, z forward) at the VAL; tan_half:
     tangent of the half field of view (square); near, far: metres along z. everywhere: the
