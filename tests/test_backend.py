@@ -40,3 +40,17 @@ def test_old_libllvm_is_never_chosen(monkeypatch, tmp_path):
     assert libllvm.find_libllvm() is None
     monkeypatch.setattr(libllvm, "candidates", lambda: [tmp_path / "libLLVM-19.so", *old])
     assert libllvm.find_libllvm() == tmp_path / "libLLVM-19.so"
+
+
+@pytest.mark.parametrize("count", [0, 1, 37])
+def test_device_arrays_round_trip_any_length(count):
+    """Host arrays reach the device and come back unchanged, the empty ones included (a grid
+    with nothing stored compacts to no slots)."""
+    from arlight.core import device_arrays
+
+    rng = np.random.default_rng(count)
+    values, slots = rng.random((count, 3)).astype(np.float32), rng.integers(0, 1 << 20, count)
+    np.testing.assert_array_equal(device_arrays.host(device_arrays.vectors(values), np.float32).reshape(count, 3),
+                                  values)
+    np.testing.assert_array_equal(np.asarray(device_arrays.uints(slots)), slots)
+    np.testing.assert_array_equal(np.asarray(device_arrays.floats(values[:, 0])), values[:, 0])

@@ -19,7 +19,10 @@ def _owned(column: np.ndarray):
     mi = mitsuba()
     import drjit as dr
 
-    owned = mi.Float(np.ascontiguousarray(column, np.float32)) * dr.opaque(mi.Float, 1.0)
+    column = np.ascontiguousarray(column, np.float32)
+    if column.size == 0:  # nothing to align, and a width-1 factor cannot meet width 0
+        return mi.Float()
+    owned = mi.Float(column) * dr.opaque(mi.Float, 1.0)
     dr.eval(owned)
     return owned
 
@@ -29,7 +32,10 @@ def uints(array: np.ndarray):
     mi = mitsuba()
     import drjit as dr
 
-    owned = mi.UInt32(np.ascontiguousarray(array, np.uint32)) + dr.opaque(mi.UInt32, 0)
+    array = np.ascontiguousarray(array, np.uint32)
+    if array.size == 0:
+        return mi.UInt32()
+    owned = mi.UInt32(array) + dr.opaque(mi.UInt32, 0)
     dr.eval(owned)
     return owned
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
 from arlight.core.cameras import PinholeCamera
 from arlight.core.pointcloud_io import PointCloud
@@ -62,12 +63,11 @@ class HashGrid:
         self.normals = dr.zeros(mi.Vector3f, capacity)
         self.radiance = dr.zeros(mi.Color3f, capacity)
         self.confidence = dr.zeros(mi.Float, capacity)
-        self.occupied = dr.zeros(mi.Bool, capacity)
-        self._occupied = np.zeros(capacity, bool)
+        self._occupied = np.zeros(capacity, bool)  # on the host only: see _occupied_slots
         self._clipped = np.zeros(capacity, bool)
         self.collisions = np.zeros(capacity, np.int32)
         self._rng = np.random.default_rng(seed)
-        self._index = None  # compacted occupied slots, valid until the next add or removal
+        self._index = None  # compacted occupied slots (host, device), valid until the next add or removal
         self._samples: dict[bool, GridSamples] = {}  # likewise, by spatial ordering
 
     @classmethod
@@ -112,8 +112,7 @@ class HashGrid:
         dr.scatter(self.normals, mi.Vector3f(*np.asarray(normals, np.float32)[accept].T), index)
         dr.scatter(self.radiance, mi.Color3f(*np.asarray(radiance, np.float32)[accept].T), index)
         dr.scatter(self.confidence, mi.Float(np.asarray(confidence, np.float32)[accept]), index)
-        dr.scatter(self.occupied, True, index)
-        dr.eval(self.positions, self.normals, self.radiance, self.confidence, self.occupied)
+        dr.eval(self.positions, self.normals, self.radiance, self.confidence)
         self._occupied[slots[accept]] = True
         self._clipped[slots[accept]] = clipped[accept]
         self._changed()
@@ -150,10 +149,15 @@ class HashGrid:
 
     def occupied_indices(self):
         """Slots holding a sample, as a Dr.Jit UInt32 array (cached between changes)."""
-        import drjit as dr
+        return self._occupied_slots()[1]
 
+    def _occupied_slots(self) -> tuple[np.ndarray, object]:
+        """The slots holding a sample, (S,) int64 on the host and mi.UInt32 on the device, in
+        increasing order (cached between changes). From the host's occupancy: ``dr.compress`` of
+        a device mask of the 4M slots took 7 to 11 ms a frame, this about 4."""
         if self._index is None:
-            self._index = dr.compress(self.occupied)
+            slots = np.flatnonzero(self._occupied)
+            self._index = (slots, device_arrays.uints(slots))
         return self._index
 
     def gather(self, index):
@@ -171,17 +175,15 @@ class HashGrid:
         import drjit as dr
 
         mi = mitsuba()
-        index = self.occupied_indices()
-        if dr.width(index) == 0:
+        slots, index = self._occupied_slots()
+        if len(slots) == 0:
             return 0
         points = dr.gather(mi.Point3f, self.positions, index)
         pixel, z, inside = project_to_pixels(camera, world_from_camera, points)
         measured = dr.gather(mi.Float, mi.Float(np.asarray(depth, np.float32).ravel()), pixel, inside)
         remove = inside & (measured > 0) & (z < measured - margin)
-        dr.scatter(self.occupied, False, index, remove)
-        dr.eval(self.occupied)
+        removed = slots[np.asarray(remove)]
         self._changed()
-        removed = np.asarray(index)[np.asarray(remove)]
         self._occupied[removed] = False
         self._clipped[removed] = False
         self.collisions[removed] = 0
