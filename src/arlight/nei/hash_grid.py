@@ -194,12 +194,12 @@ class HashGrid:
         import drjit as dr
 
         mi = mitsuba()
-        index = self.occupied_indices()
-        if dr.width(index) == 0:
+        slots, index = self._occupied_slots()
+        if len(slots) == 0:
             empty = np.zeros((0, 3), np.float32)
             return PointCloud(empty, empty.copy(), empty.copy(), np.zeros(0, np.float32))
         samples = self.samples()
         positions, normals, radiance = samples.positions, samples.normals, samples.radiance
         confidence = dr.gather(mi.Float, self.confidence, index)
         return PointCloud(np.asarray(positions).T.copy(), np.asarray(normals).T.copy(), np.asarray(radiance).T.copy(),
-                          np.asarray(confidence).copy(), self._clipped[np.asarray(index)])
+                          np.asarray(confidence).copy(), self._clipped[slots])
