@@ -82,9 +82,32 @@ def test_culling_never_changes_the_image(client):
         images[strategy], evaluated[strategy] = shaded.radiance, shaded.evaluated
     for strategy in ("hemisphere", "npc", "tll"):
         assert np.abs(images[strategy] - images["none"]).max() <= 1e-5, strategy
+    assert evaluated["none"] == model.count * np.isfinite(gbuffer.depth).sum()  # every pixel with a surface, every light
     assert evaluated["npc"] < evaluated["hemisphere"] <= evaluated["none"]
     assert evaluated["tll"] < evaluated["hemisphere"]
     assert np.abs(images["none"] - background).max() > 0.01  # the object and its shadows are there
+
+
+def test_tile_grid_bounds_counts_and_spreads_like_a_loop_over_its_tiles():
+    rng = np.random.default_rng(3)
+    depth = rng.uniform(0.5, 4.0, (37, 53)).astype(np.float32)  # partial tiles at the right and the bottom
+    depth[rng.uniform(size=depth.shape) < 0.3] = np.inf
+    depth[:16, :16] = np.inf  # a tile that shows nothing
+    grid = TileGrid.from_depth(depth, 16)
+    mask = rng.uniform(size=depth.shape) < 0.5
+    per_tile = rng.integers(0, 9, (grid.rows, grid.columns))
+    assert (grid.rows, grid.columns) == (3, 4)
+    spread = grid.spread(per_tile, depth.shape)
+    counts = grid.count(mask)
+    for r in range(grid.rows):
+        for c in range(grid.columns):
+            block = depth[r * 16:(r + 1) * 16, c * 16:(c + 1) * 16]
+            surfaces = block[np.isfinite(block)]
+            assert grid.z_min[r, c] == (surfaces.min() if surfaces.size else np.inf)
+            assert grid.z_max[r, c] == (surfaces.max() if surfaces.size else -np.inf)
+            assert counts[r, c] == mask[r * 16:(r + 1) * 16, c * 16:(c + 1) * 16].sum()
+            assert (spread[r * 16:(r + 1) * 16, c * 16:(c + 1) * 16] == per_tile[r, c]).all()
+    assert spread.shape == depth.shape
 
 
 def test_tiled_light_list_ranges_are_the_depth_extremes_of_the_light_frustum_in_the_tile():

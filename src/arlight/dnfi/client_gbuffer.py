@@ -50,8 +50,8 @@ class ClientObject:
 class ClientGBuffer:
     """(H, W) images: depth (camera z, metres, inf where nothing) and virtual (bool) on the host;
     ``surfaces`` holds, on the device (one lane per pixel, row-major), position, normal (unit,
-    facing the camera), reflectance (diffuse), indirect (virtual pixels' PRT radiance) and object
-    (int, the virtual object's index, -1 elsewhere), which the shading kernel reads without a
+    facing the camera), reflectance (diffuse), indirect (virtual pixels' PRT radiance), object
+    (int, the virtual object's index, -1 elsewhere) and virtual (bool, as ``virtual``), which the shading kernel reads without a
     round trip through the host; they are read back as images on first use."""
 
     depth: np.ndarray
@@ -144,4 +144,4 @@ def client_gbuffer(world_from_camera: np.ndarray, camera_directions, shape: tupl
     h, w = shape
     return ClientGBuffer(device_arrays.host(depth, np.float32).reshape(h, w), np.asarray(virtual).reshape(h, w),
                          {"position": mi.Vector3f(si.p), "normal": normal, "reflectance": reflectance,
-                          "indirect": indirect, "object": index})
+                          "indirect": indirect, "object": index, "virtual": virtual})

@@ -128,13 +128,14 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
 
     h, w = gbuffer.depth.shape
     depth = device_arrays.floats(gbuffer.depth.ravel())  # from the host: a layer's depth may be cut there
-    virtual = device_arrays.floats(gbuffer.virtual.ravel().astype(np.float32)) > 0.5
+    virtual = gbuffer.surfaces["virtual"]
     radiance = dr.select(virtual, gbuffer.surfaces["indirect"], device_arrays.vectors(background.reshape(-1, 3)))
     if model.count == 0 or lists.entries == 0:
         return ShadedFrame(device_arrays.host(radiance, np.float32).reshape(h, w, 3), 0, 0)
-    tiles = _pixel_tiles(h, w, grid.tile)
-    listed = np.diff(lists.offsets)[tiles]  # the lights each pixel's list holds (H W,)
-    lit = np.isfinite(gbuffer.depth.ravel()) & (listed > 0)
+    listed = np.diff(lists.offsets).reshape(grid.rows, grid.columns)  # the lights each tile's list holds
+    # per tile, then spread to the pixels: indexing the (H W,) tile of each pixel cost 10 ms a frame
+    lit = grid.spread(listed > 0, (h, w)) & np.isfinite(gbuffer.depth)
+    on_object = lit & gbuffer.virtual
     # the early-out kernel's frustum test holds the lists' depth-range test (a real pixel in the
     # light's frustum is in its range, a virtual one in every frustum); its two gathers a pair
     # cost more than they saved (70 against 62 ms at 960x540, 2-core Xeon)
@@ -144,31 +145,22 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
     camera = mi.Point3f(*[dr.opaque(mi.Float, float(v)) for v in (np.zeros(3) if eye is None else eye)])
     dr.eval(radiance)
     tests = 0
-    for on_object in (True, False):
+    for virtual_pixels, chosen in ((True, on_object), (False, lit ^ on_object)):
         # chosen on the host: on the device, gathering each pixel's list length took 5 ms at 960x540
-        chosen = np.flatnonzero(lit & (gbuffer.virtual.ravel() == on_object))
-        if len(chosen) == 0:
+        lanes = np.flatnonzero(chosen)
+        if len(lanes) == 0:
             continue
-        lanes = device_arrays.uints(chosen)
-        material = (material_data, camera) if on_object and glossy else None
-        shaded, lookups = _frozen_light_pass(on_object, early_out)(
-            lanes, device_arrays.uints(tiles[chosen]), radiance, depth, gbuffer.surfaces, lights, material,
+        lanes = device_arrays.uints(lanes)
+        material = (material_data, camera) if virtual_pixels and glossy else None
+        shaded, lookups = _frozen_light_pass(virtual_pixels, early_out)(
+            lanes, (w, grid.tile, grid.columns), radiance, depth, gbuffer.surfaces, lights, material,
             float(shadow_strength))
         # each pixel once, and already evaluated: a plain scatter, in place (a scatter_add would
         # reduce through per-core copies, one that reads its target would copy it first)
         dr.scatter(radiance, shaded, lanes)
         tests += int(dr.sum(mi.UInt64(lookups))[0])
-    return ShadedFrame(device_arrays.host(radiance, np.float32).reshape(h, w, 3), int(listed[lit].sum()), tests)
-
-
-@functools.lru_cache(maxsize=4)
-def _pixel_tiles(height: int, width: int, tile: int) -> np.ndarray:
-    """The tile (row-major) of each pixel of a ``height`` x ``width`` image in tiles of
-    ``tile`` pixels: (H W,) int64, row-major (made once per image size, read-only)."""
-    rows, columns = np.divmod(np.arange(height * width), width)
-    tiles = (rows // tile) * -(-width // tile) + columns // tile
-    tiles.flags.writeable = False
-    return tiles
+    evaluated = int((grid.count(lit) * listed).sum())
+    return ShadedFrame(device_arrays.host(radiance, np.float32).reshape(h, w, 3), evaluated, tests)
 
 
 @functools.cache
@@ -178,17 +170,17 @@ def _frozen_light_pass(on_object: bool, early_out: bool):
     one's recordings few (a recording per kind of light lists and material)."""
     import drjit as dr
 
-    def light_pass_of_kind(lanes, tile, radiance, depth, surfaces, lights, material, shadow_strength):
-        return _light_pass(lanes, tile, radiance, depth, surfaces, lights, material, shadow_strength, on_object,
+    def light_pass_of_kind(lanes, tiling, radiance, depth, surfaces, lights, material, shadow_strength):
+        return _light_pass(lanes, tiling, radiance, depth, surfaces, lights, material, shadow_strength, on_object,
                            early_out)
 
     return dr.freeze(light_pass_of_kind)
 
 
-def _light_pass(lanes, tile, radiance, depth, surfaces: dict, lights: _LightConstants, material,
+def _light_pass(lanes, tiling: tuple[int, int, int], radiance, depth, surfaces: dict, lights: _LightConstants, material,
                 shadow_strength: float, on_object: bool, early_out: bool):
     """The pixels ``lanes`` (N,) (row-major indices; all virtual or all real as ``on_object``
-    says), in tiles ``tile`` (N,), with the VALs' differential light added to their ``radiance``
+    says), in tiles of ``tiling`` (image width, tile size, tile columns), with the VALs' differential light added to their ``radiance``
     (device 3-vector over the image), from the G-buffer's ``depth`` and ``surfaces``;
     ``material``: the material table and the camera position for virtual pixels (None: all
     Lambert). Returns the shaded radiance (device 3-vector, N) and the shadow-map
@@ -204,6 +196,8 @@ def _light_pass(lanes, tile, radiance, depth, surfaces: dict, lights: _LightCons
     import drjit as dr
 
     z = dr.gather(mi.Float, depth, lanes)
+    width, size, columns = tiling
+    tile = (lanes // (width * size)) * columns + (lanes % width) // size
     x, n, rho = [mi.Vector3f(*[dr.gather(mi.Float, component, lanes) for component in surfaces[name]])
                  for name in ("position", "normal", "reflectance")]
     reflectance = (lambda wi: rho) if material is None else _material_reflectance(
