@@ -125,7 +125,9 @@ def tile_corners_world(grid: TileGrid, camera: PinholeCamera, world_from_camera:
     near = np.where(np.isfinite(grid.z_min), grid.z_min, 0.0).ravel()
     far = np.where(np.isfinite(grid.z_max), grid.z_max, 0.0).ravel()
     local = np.concatenate([rays * near[:, None, None], rays * far[:, None, None]], axis=1)
-    return local @ world_from_camera[:3, :3].T + world_from_camera[:3, 3]
+    # one (8 T, 3) product: NumPy's stacked (T, 8, 3) matmul took 5x as long
+    world = local.reshape(-1, 3) @ world_from_camera[:3, :3].T + world_from_camera[:3, 3]
+    return world.reshape(local.shape)
 
 
 def pair_tests(corners: np.ndarray, positions: np.ndarray, normals: np.ndarray, frusta: list[LightFrustum],
@@ -138,13 +140,34 @@ def pair_tests(corners: np.ndarray, positions: np.ndarray, normals: np.ndarray, 
     centre segment, in the light's normalised projection coordinates, meets the unit box grown by
     the largest distance of a projected corner from that segment (a corner behind the light keeps
     the pair: the projection breaks down there)."""
-    mi = mitsuba()
-    import drjit as dr
-
     tiles, count = len(corners), len(positions)
     table = frusta_table(frusta)
     corner_data = device_arrays.floats(np.asarray(corners, np.float64).ravel())
     light_data = device_arrays.floats(np.concatenate([positions, normals, table], axis=1).ravel())
+    front, npc = _frozen_pair_tests(with_npc)(corner_data, light_data, tiles, count)
+    return np.asarray(front).reshape(tiles, count), None if npc is None else np.asarray(npc).reshape(tiles, count)
+
+
+@functools.cache
+def _frozen_pair_tests(with_npc: bool):
+    """:func:`_pair_tests` with or without the NPC test, frozen (``dr.freeze``, made on first
+    use): traced once per tile and light count, not per frame."""
+    import drjit as dr
+
+    def pair_tests_of_kind(corner_data, light_data, tiles: int, count: int):
+        return _pair_tests(corner_data, light_data, tiles, count, with_npc)
+
+    return dr.freeze(pair_tests_of_kind)
+
+
+def _pair_tests(corner_data, light_data, tiles: int, count: int, with_npc: bool):
+    """The kernel of :func:`pair_tests`: from the tiles' frustum corners ``corner_data`` (flat
+    (tiles, 8, 3), world space) and the lights' positions, normals and frustum tables
+    ``light_data`` (flat (count, 22)), the hemisphere and (``with_npc``, else None) the NPC test
+    of each pair (mi.Bool each, tiles count lanes, tile-major)."""
+    mi = mitsuba()
+    import drjit as dr
+
     lane = dr.arange(mi.UInt32, tiles * count)
     tile, j = lane // count, lane % count
     light = [dr.gather(mi.Float, light_data, j * 22 + k) for k in range(22)]
@@ -155,7 +178,7 @@ def pair_tests(corners: np.ndarray, positions: np.ndarray, normals: np.ndarray, 
         front |= sum((c[a] - p[a]) * n[a] for a in range(3)) > 0
     if not with_npc:
         dr.eval(front)
-        return np.asarray(front).reshape(tiles, count), None
+        return front, None
     behind = mi.Bool(False)
     projected = []
     for c in corner:
@@ -180,7 +203,7 @@ def pair_tests(corners: np.ndarray, positions: np.ndarray, normals: np.ndarray, 
     meets = (enter <= leave) & (leave >= 0) & (enter <= 1)
     npc = meets | behind | (row[15] > 0.5)
     dr.eval(front, npc)
-    return np.asarray(front).reshape(tiles, count), np.asarray(npc).reshape(tiles, count)
+    return front, npc
 
 
 FRUSTUM_FACES = np.array([(0, 1, 3), (4, 6, 7), (0, 2, 6), (1, 5, 7), (0, 4, 5), (2, 3, 7)])
