@@ -21,6 +21,7 @@ from typing import Literal
 import numpy as np
 
 from arlight.capture.frame import Frame
+from arlight.core import rows
 from arlight.core.cameras import pixel_grid
 from arlight.core.colour import linear_to_gamma
 from arlight.core.composition import compose_difference
@@ -150,7 +151,7 @@ class Augmenter:
         rays = transform_directions(pose, self._rays)
         positions = pose[:3, 3] + rays * (depth / self._rays[:, 2])[:, None]
         normals = gbuffer.normal.reshape(-1, 3).astype(np.float64)
-        normals[np.einsum("ij,ij->i", normals, rays) > 0] *= -1.0  # facing the camera
+        normals *= np.where(np.einsum("ij,ij->i", normals, rays) > 0, -1.0, 1.0)[:, None]  # facing the camera
         observed = corrected.reshape(-1, 3)
         rng = np.random.default_rng((frame.index, seed))
         object_sum, coverage_sum = np.zeros((h * w, 3)), np.zeros(h * w)
@@ -163,13 +164,12 @@ class Augmenter:
             with t.step("render_object"):
                 hits = self.obj.primary(self.gcamera, pose, gbuffer.depth, jitter)
                 mask = hits.mask.ravel()
-                object_sum[mask] += shade_object(self.obj, hits, self.environment, q.object_samples, q.self_shadow,
-                                                 base)
+                rows.add(object_sum, mask, shade_object(self.obj, hits, self.environment, q.object_samples,
+                                                        q.self_shadow, base))
                 coverage_sum += mask
             background = np.flatnonzero(~mask & (depth > 0))
             with t.step("differential_background"):
-                # each fancy index of the image's (H W, 3) arrays costs 1 to 2 ms here: taken once
-                at, facing = positions[background], normals[background]
+                at, facing = rows.take(positions, background), rows.take(normals, background)
                 plan = DifferentialPlan.draw(at, facing, self.obj.volume, q.differential_samples, q.cache, base + 1,
                                              s.offset, self.environment.horizon)
                 shadow_rays = None if self.lights is None else LightShadowPlan.draw(
@@ -178,18 +178,19 @@ class Augmenter:
             with t.step("material_estimation"):
                 rho = np.zeros((len(background), 3))
                 changed = background[affected]
-                at, facing = positions[changed], normals[changed]
+                at, facing = rows.take(positions, changed), rows.take(normals, changed)
                 direct = None if self.lights is None else light_irradiance(
                     at, facing, self.lights, self.visibility, s.light_samples, base + 5, s.offset)
-                rho[affected] = estimate_reflectance(at, facing, observed[changed], self.material_environment,
-                                                     q.material_samples, base + 2, s.offset, direct)
+                rows.put(rho, affected, estimate_reflectance(at, facing, rows.take(observed, changed),
+                                                             self.material_environment, q.material_samples,
+                                                             base + 2, s.offset, direct))
             with t.step("differential_background"):
-                delta_sum[background] += plan.trace(rho, self.obj.volume, self.environment, base + 3,
-                                                    self.hidden_environment)
+                change = plan.trace(rho, self.obj.volume, self.environment, base + 3, self.hidden_environment)
                 if shadow_rays is not None:
-                    delta_sum[background] += shadow_rays.trace(rho, self.lights, self.obj.volume, self.visibility)
+                    change += shadow_rays.trace(rho, self.lights, self.obj.volume, self.visibility)
+                rows.add(delta_sum, background, change)
                 background_passes[background] += 1
-            reflectance[changed] = rho[affected]
+            rows.put(reflectance, changed, rows.take(rho, affected))
         with t.step("compose"):
             coverage = (coverage_sum / s.progressive).reshape(h, w)
             object_radiance = (object_sum / np.maximum(coverage_sum, 1)[:, None]).reshape(h, w, 3)
