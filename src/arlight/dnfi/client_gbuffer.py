@@ -51,8 +51,9 @@ class ClientGBuffer:
     """(H, W) images: depth (camera z, metres, inf where nothing) and virtual (bool) on the host;
     ``surfaces`` holds, on the device (one lane per pixel, row-major), position, normal (unit,
     facing the camera), reflectance (diffuse), indirect (virtual pixels' PRT radiance), object
-    (int, the virtual object's index, -1 elsewhere) and virtual (bool, as ``virtual``), which the shading kernel reads without a
-    round trip through the host; they are read back as images on first use."""
+    (int, the virtual object's index, -1 elsewhere) and virtual (bool, as ``virtual``), which
+    the shading kernel reads without a round trip through the host; they are read back as
+    images on first use."""
 
     depth: np.ndarray
     virtual: np.ndarray

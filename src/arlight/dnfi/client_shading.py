@@ -177,11 +177,12 @@ def _frozen_light_pass(on_object: bool, early_out: bool):
     return dr.freeze(light_pass_of_kind)
 
 
-def _light_pass(lanes, tiling: tuple[int, int, int], radiance, depth, surfaces: dict, lights: _LightConstants, material,
-                shadow_strength: float, on_object: bool, early_out: bool):
+def _light_pass(lanes, tiling: tuple[int, int, int], radiance, depth, surfaces: dict, lights: _LightConstants,
+                material, shadow_strength: float, on_object: bool, early_out: bool):
     """The pixels ``lanes`` (N,) (row-major indices; all virtual or all real as ``on_object``
-    says), in tiles of ``tiling`` (image width, tile size, tile columns), with the VALs' differential light added to their ``radiance``
-    (device 3-vector over the image), from the G-buffer's ``depth`` and ``surfaces``;
+    says) of an image cut into tiles as ``tiling`` says (image width, tile side, tile columns),
+    with the VALs' differential light added to their ``radiance`` (device 3-vector over the
+    image), from the G-buffer's ``depth`` and ``surfaces``;
     ``material``: the material table and the camera position for virtual pixels (None: all
     Lambert). Returns the shaded radiance (device 3-vector, N) and the shadow-map
     lookups made per lane.
