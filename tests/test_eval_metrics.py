@@ -1,6 +1,7 @@
 import numpy as np
 
 from arlight.eval.augmentation_metrics import difference_errors
+from arlight.eval.bench_nei_render import time_to_error
 from arlight.world.groundtruth import AugmentationTruth
 from arlight.world.renderer import Render
 
@@ -44,3 +45,13 @@ def test_the_objects_own_pixels_do_not_count_as_a_change_of_its_surroundings():
     assert not (truth.changed_region() & (mask > 0)).any()
     half = difference_errors(0.5 * shadow_only, truth)["delta_rel_rmse"]
     assert abs(half - 0.5) < 0.01
+
+
+def test_time_to_equal_error_follows_a_power_law_curve_exactly():
+    """A path tracer whose error falls as spp^-1/2 at 100 ms a sample: log-log interpolation is
+    exact for it; better than its first sample costs that sample, beyond its last is out of reach."""
+    curve = [{"spp": spp, "ms": 100.0 * spp, "delta_rel_rmse": 0.8 / np.sqrt(spp)} for spp in (1, 2, 4, 8)]
+    assert np.isclose(time_to_error(curve, 0.8 / np.sqrt(3.0)), 300.0)
+    assert np.isclose(time_to_error(curve, 0.8 / np.sqrt(8.0)), 800.0)
+    assert time_to_error(curve, 0.9) == 100.0
+    assert time_to_error(curve, 0.1) == np.inf

@@ -106,8 +106,9 @@ def test_an_object_that_changes_nothing_gives_a_zero_difference(monkeypatch):
                                                  "position": (9.0, 0.0, 1.5), "scale": 0.3}])
     renderer = RealityRenderer(scene, BASE, use_cache=False)
     camera = PinholeCamera(48, 32, 40.0, 40.0, 23.5, 15.5)
-    without, with_object, delta, noise = renderer.render_difference(
-        camera, look_at(np.array([1.5, 1.2, 2.8]), np.array([1.5, 0.8, 0.0])), RenderSettings(spp=4, seed=3))
+    pose = look_at(np.array([1.5, 1.2, 2.8]), np.array([1.5, 0.8, 0.0]))
+    without, with_object, delta, noise = renderer.render_difference(camera, pose, RenderSettings(spp=4, seed=3))
     assert without.radiance.mean() > 0.01
     np.testing.assert_array_equal(delta, 0.0)
+    np.testing.assert_array_equal(renderer.difference(camera, pose, RenderSettings(spp=4, seed=3))[0], 0.0)
     np.testing.assert_array_equal(with_object.radiance, without.radiance)

@@ -5,8 +5,9 @@ reconstructed; the scene's Bunny is inserted into orbit frames with every method
 vct) and preset (low, med, high). Each entry reports table 7.2's step times (medians over the
 measured frames, after a warm-up pass that compiles the kernels), the frame time, and its
 errors against the path-traced ground truth of the same frames; Mitsuba's differential
-rendering at the same wall time (L_r and L_{r+v} with the same seeds) gives the baseline, and
-the ``med`` entries rendered from the simulator's true radiance (``with_true_radiance``) show
+rendering at the same wall time (L_r and L_{r+v} with the same seeds; at least one sample,
+however long that takes) gives the baseline, and ``mitsuba_time_to_equal_error_ms`` the time it
+needs to reach each entry's error; the ``med`` entries rendered from the simulator's true radiance (``with_true_radiance``) show
 what the LDR capture's clipped lights cost, and ``thesis_estimator`` renders them without the
 lights sampled apart (``light_samples`` 0, :mod:`arlight.nei.light_sources`).
 Difference images are compared as :mod:`arlight.eval.augmentation_metrics` describes (blurred
@@ -85,17 +86,19 @@ def true_radiance_cloud(cloud: PointCloud, truth: SimulationTruth, camera, frame
 
 
 def mitsuba_equal_time(renderer: RealityRenderer, camera, poses: dict, truths: dict) -> list[dict]:
-    """Mitsuba's differential rendering at increasing spp: wall time (median over the frames,
-    after one untimed render that compiles its kernels) and the difference image's errors, as
-    for our entries."""
+    """Mitsuba's differential rendering (:meth:`RealityRenderer.difference`, no G-buffers) at
+    increasing spp: wall time (median over the frames, after one untimed render at each spp:
+    the first render of a new sample count compiles another kernel, 0.7 s on 2 cores, which had
+    made the two-frame median of 1 spp 515 ms instead of 200) and the difference image's
+    errors, as for our entries."""
     first = next(iter(truths))
-    renderer.render_difference(camera, poses[first], RenderSettings(spp=1, seed=999))
     curve = []
     for spp in MITSUBA_SPP:
+        renderer.difference(camera, poses[first], RenderSettings(spp=spp, seed=999))
         times, raw, corrected = [], [], []
         for index, frame_truth in truths.items():
             start = time.perf_counter()
-            _, _, delta, _ = renderer.render_difference(camera, poses[index], RenderSettings(spp=spp, seed=1000 + spp))
+            delta, _ = renderer.difference(camera, poses[index], RenderSettings(spp=spp, seed=1000 + spp))
             times.append(time.perf_counter() - start)
             errors = difference_errors(delta, frame_truth)
             raw.append(errors["delta_rel_rmse"])
@@ -109,6 +112,19 @@ def at_time(curve: list[dict], ms: float) -> dict:
     """The Mitsuba point with the most samples that fits in ``ms`` (at least 1 spp)."""
     fitting = [point for point in curve if point["ms"] <= ms]
     return fitting[-1] if fitting else curve[0]
+
+
+def time_to_error(curve: list[dict], error: float) -> float:
+    """The wall time (ms) Mitsuba's ``curve`` needs to reach ``error`` (delta_rel_rmse),
+    interpolated between its points linearly in log time and log error; its first point's time
+    where one sample already does better, inf where its last does worse."""
+    if error >= curve[0]["delta_rel_rmse"]:
+        return float(curve[0]["ms"])
+    for before, after in zip(curve, curve[1:]):
+        if error >= after["delta_rel_rmse"]:
+            share = np.log(error / before["delta_rel_rmse"]) / np.log(after["delta_rel_rmse"] / before["delta_rel_rmse"])
+            return float(before["ms"] * (after["ms"] / before["ms"]) ** share)
+    return float("inf")
 
 
 def mean_errors(errors: list[dict]) -> dict:
@@ -180,6 +196,7 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
         entry["mitsuba_equal_time_spp"] = point["spp"]
         entry["mitsuba_equal_time_delta_rel_rmse"] = point["delta_rel_rmse"]
         entry["mitsuba_equal_time_delta_rel_rmse_noise_corrected"] = point["delta_rel_rmse_noise_corrected"]
+        entry["mitsuba_time_to_equal_error_ms"] = time_to_error(curve, entry["delta_rel_rmse"])
     log.info("the thesis's estimator: no lights sampled apart")
     thesis_estimator = {}
     for method in METHODS:
@@ -224,7 +241,7 @@ def table(figures: dict) -> Table:
     """One row per method and preset."""
     t = Table(title=f"nei-render ({figures['resolution'][0]}x{figures['resolution'][1]}, {figures['backend']})")
     for column in ("entry", "frame ms", "Hz", "delta rel RMSE", "(seeds)", "(noise-corr.)", "object rel RMSE",
-                   "Mitsuba same time", "(noise-corr.)"):
+                   "Mitsuba same time", "(noise-corr.)", "Mitsuba to equal error"):
         t.add_column(column, justify="left" if column == "entry" else "right")
 
     def seeds(e: dict) -> str:
@@ -234,15 +251,16 @@ def table(figures: dict) -> Table:
         t.add_row(name, f"{e['frame_ms']:.0f}", f"{e['hz']:.1f}", f"{e['delta_rel_rmse']:.1%}", seeds(e),
                   f"{e['delta_rel_rmse_noise_corrected']:.1%}", f"{e['object_rel_rmse']:.1%}",
                   f"{e['mitsuba_equal_time_delta_rel_rmse']:.1%} @{e['mitsuba_equal_time_spp']}spp",
-                  f"{e['mitsuba_equal_time_delta_rel_rmse_noise_corrected']:.1%}")
+                  f"{e['mitsuba_equal_time_delta_rel_rmse_noise_corrected']:.1%}",
+                  f"{e['mitsuba_time_to_equal_error_ms']:.0f} ms")
     for name, e in figures.get("thesis_estimator", {}).items():
         t.add_row(f"{name} (no lights apart)", f"{e['frame_ms']:.0f}", f"{e['hz']:.1f}", f"{e['delta_rel_rmse']:.1%}",
-                  seeds(e), f"{e['delta_rel_rmse_noise_corrected']:.1%}", f"{e['object_rel_rmse']:.1%}", "", "")
+                  seeds(e), f"{e['delta_rel_rmse_noise_corrected']:.1%}", f"{e['object_rel_rmse']:.1%}", "", "", "")
     for name, e in figures.get("with_true_radiance", {}).items():
         t.add_row(f"{name} (true radiance)", "", "", f"{e['delta_rel_rmse']:.1%}", seeds(e),
-                  f"{e['delta_rel_rmse_noise_corrected']:.1%}", f"{e['object_rel_rmse']:.1%}", "", "")
+                  f"{e['delta_rel_rmse_noise_corrected']:.1%}", f"{e['object_rel_rmse']:.1%}", "", "", "")
     for point in figures["progressive_dit_high"]:
         t.add_row(f"dit/high x{point['passes']} passes", f"{point['seconds'] * 1e3:.0f}", "",
                   f"{point['delta_rel_rmse']:.1%}", "", f"{point['delta_rel_rmse_noise_corrected']:.1%}",
-                  f"{point['object_rel_rmse']:.1%}", "", "")
+                  f"{point['object_rel_rmse']:.1%}", "", "", "")
     return t

@@ -198,6 +198,24 @@ class RealityRenderer:
                                                                                          np.ndarray]:
         """L_r (real), L_{r+v} (real + virtual) and their difference with its standard error,
         rendered with the same rays and seeds. Returns (without, with, delta, delta_noise)."""
+        cached = self._difference_renders(camera, world_from_camera, settings, overrides)
+        without = Render(cached["r"], cached["r_noise"], self.gbuffer(camera, world_from_camera, "real", overrides))
+        with_object = Render(cached["rv"], cached["rv_noise"],
+                             self.gbuffer(camera, world_from_camera, "real+virtual", overrides))
+        return without, with_object, cached["delta"], cached["delta_noise"]
+
+    def difference(self, camera: Camera, world_from_camera: np.ndarray,
+                   settings: RenderSettings) -> tuple[np.ndarray, np.ndarray]:
+        """Path-traced differential rendering alone, (delta, delta_noise) (H, W, 3) each, as
+        :meth:`render_difference` makes them but without the G-buffers: what a path tracer
+        inserting the objects has to compute."""
+        cached = self._difference_renders(camera, world_from_camera, settings, None)
+        return cached["delta"], cached["delta_noise"]
+
+    def _difference_renders(self, camera: Camera, world_from_camera: np.ndarray, settings: RenderSettings,
+                            overrides: dict[str, LightOverride] | None) -> dict:
+        """The images of :meth:`render_difference` by name (cached on disk where the renderer
+        uses the cache)."""
         key = self._key("difference", camera, world_from_camera, "real+virtual", overrides, settings)
         cached = render_cache.load(key) if self.use_cache else None
         if cached is None:
@@ -214,10 +232,7 @@ class RealityRenderer:
                       "delta_noise": delta_noise}
             if self.use_cache:
                 render_cache.store(key, cached)
-        without = Render(cached["r"], cached["r_noise"], self.gbuffer(camera, world_from_camera, "real", overrides))
-        with_object = Render(cached["rv"], cached["rv_noise"],
-                             self.gbuffer(camera, world_from_camera, "real+virtual", overrides))
-        return without, with_object, cached["delta"], cached["delta_noise"]
+        return cached
 
     def gbuffer(self, camera: Camera, world_from_camera: np.ndarray, content: Content = "real",
                 overrides: dict[str, LightOverride] | None = None) -> GBuffer:
