@@ -5,6 +5,7 @@ from typer.testing import CliRunner
 
 from arlight.capture.arlight_format import write_arlight
 from arlight.cli.main import app
+from arlight.cli.options import index_ranges, indices
 from arlight.core import backend
 from capture_fixtures import synthetic_frames
 from conftest import require_shared
@@ -113,8 +114,11 @@ def test_capture_command_on_a_simulated_capture(tmp_path, monkeypatch):
     # 50 m, the sparse capture's holes let a candidate or two see it)
     far = tmp_path / "far"
     result = runner.invoke(app, ["augment", str(recon), "--object", "builtin:object", "--at", "1000,1000,1000",
-                                 "--quality", "low", "--frames", "2", "--out", str(far)])
+                                 "--quality", "low", "--frames", "2,5-6", "--out", str(far)])
     assert result.exit_code == 0, result.output
+    assert "2 of the 3 frames asked for are not in" in " ".join(result.output.split())
+    far_timing = json.loads((far / "timing.json").read_text())
+    assert far_timing["frames"] == 1 and far_timing["settings"]["frames_not_in_capture"] == [5, 6]
     from arlight.capture import open_capture
     from arlight.core.colour import gamma_to_linear, linear_to_gamma
     from arlight.core.image_io import read_image
@@ -188,3 +192,12 @@ def test_serve_and_client_commands(tmp_path, monkeypatch):
     finally:
         server.terminate()
         server.wait(timeout=10)
+
+
+def test_index_ranges_give_back_the_frame_numbers_they_were_made_from():
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        numbers = sorted(set(rng.integers(0, 40, rng.integers(1, 30)).tolist()))
+        text = index_ranges(numbers)
+        assert indices(text) == numbers
+        assert len(text.split(",")) == 1 + int(np.sum(np.diff(numbers) > 1))  # one entry per run

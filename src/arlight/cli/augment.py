@@ -9,13 +9,13 @@ import typer
 from rich.console import Console
 
 from arlight.capture import CaptureError, open_capture
-from arlight.cli.options import indices, vector3
+from arlight.cli.options import index_ranges, indices, vector3
 from arlight.cli.progress import progress_bar
 from arlight.core.materials import ObjectMaterial
 from arlight.core.mesh import MeshError
 from arlight.core.pointcloud_io import PointCloudError
 from arlight.nei.acquisition import AcquisitionSettings
-from arlight.nei.augment_capture import augment_capture
+from arlight.nei.augment_capture import augment_capture, requested_frames
 from arlight.nei.augment_outputs import ReconstructionError, read_reconstruction
 from arlight.nei.augmentation import METHODS, AugmentSettings
 from arlight.nei.quality import PRESETS, preset
@@ -67,7 +67,11 @@ def augment(
                                    acquisition=AcquisitionSettings(gbuffer=stored.gbuffer), light_samples=light_samples)
         wanted = indices(frames) if frames else None
         source = open_capture(stored.capture, stored.format)
-        with progress_bar(console, f"augmenting ({method}, {quality})", len(wanted or source)) as advance:
+        present, missing = requested_frames(source, wanted)
+        if missing:
+            console.print(f"[yellow]note:[/yellow] {len(missing)} of the {len(wanted)} frames asked for are not in "
+                          f"{stored.capture} ({index_ranges(missing)}); augmenting the other {len(present)}")
+        with progress_bar(console, f"augmenting ({method}, {quality})", len(present)) as advance:
             figures, augmenter = augment_capture(stored, obj, settings, out, wanted, source,
                                                  on_frame=lambda _: advance())
     except (CaptureError, ReconstructionError, PointCloudError, MeshError, ValueError) as error:

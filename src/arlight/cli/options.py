@@ -40,3 +40,14 @@ def indices(text: str) -> list[int]:
     if not out or min(out) < 0:
         raise typer.BadParameter(f"{text!r}: frame numbers must be non-negative")
     return out
+
+
+def index_ranges(numbers: list[int]) -> str:
+    """The inverse of :func:`indices` for sorted unique numbers: [3, 7, 10, 11, 12] -> ``3,7,10-12``."""
+    runs: list[list[int]] = []
+    for number in numbers:
+        if runs and number == runs[-1][-1] + 1:
+            runs[-1].append(number)
+        else:
+            runs.append([number])
+    return ",".join(str(run[0]) if len(run) == 1 else f"{run[0]}-{run[-1]}" for run in runs)

@@ -14,30 +14,49 @@ from arlight.nei.augmentation import AugmentedFrame, Augmenter, AugmentSettings
 from arlight.nei.virtual_object import VirtualObject
 
 
+def requested_frames(capture: Capture, frames: list[int] | None) -> tuple[list[int], list[int]]:
+    """``frames`` (the capture's frame indices; None: all) split into those the capture holds, in
+    its order, and those it does not (sorted). A selection none of whose frames it holds is a
+    ValueError naming the capture and its range of indices."""
+    known = [source.index for source in capture.sources]
+    if frames is None:
+        return known, []
+    wanted = set(frames)
+    present = [index for index in known if index in wanted]
+    if not present:
+        raise ValueError(f"{capture.root}: none of the frames asked for is in the capture "
+                         f"(its frame indices run from {min(known)} to {max(known)})")
+    return present, sorted(wanted.difference(known))
+
+
 def augment_capture(reconstruction: StoredReconstruction, obj: VirtualObject, settings: AugmentSettings, out: Path,
                     frames: list[int] | None = None, capture: Capture | None = None,
                     on_frame: Callable[[AugmentedFrame], None] | None = None) -> tuple[dict, Augmenter]:
     """Augment ``frames`` (the capture's frame indices; all by default) of the reconstruction's capture
-    (or ``capture``) and write them under ``out`` (see :mod:`arlight.nei.augment_outputs`).
-    Returns the timing figures and the augmenter (its timer and representation)."""
+    (or ``capture``) and write them under ``out`` (see :mod:`arlight.nei.augment_outputs`); the
+    timing figures list the indices asked for that the capture does not hold
+    (``frames_not_in_capture``). Returns the timing figures and the augmenter (its timer and
+    representation)."""
     capture = capture or open_capture(reconstruction.capture, reconstruction.format)
+    present, missing = requested_frames(capture, frames)
+    chosen = set(present)
     augmenter = Augmenter(reconstruction.cloud, capture.camera, obj, settings)
     writer = AugmentWriter(out)
     for frame in capture.frames():
-        if frames is not None and frame.index not in frames:
+        if frame.index not in chosen:
             continue
         result = augmenter.render(frame)
         writer.write(result)
         if on_frame is not None:
             on_frame(result)
     if not writer.frames:
-        known = [source.index for source in capture.sources]
-        raise ValueError(f"{capture.root}: none of the frames asked for is in the capture "
-                         f"(its frame indices run from {min(known)} to {max(known)})")
+        raise ValueError(f"{capture.root}: none of the frames asked for could be read "
+                         f"({len(capture.skipped)} skipped: see the capture's messages)")
     description = {"method": settings.method, "quality": asdict(settings.quality), "progressive": settings.progressive,
                    "light_samples": settings.light_samples,
                    "gbuffer": list(settings.acquisition.gbuffer), "object_voxels": list(obj.volume.shape),
                    "clipped_radiance_share": reconstruction.cloud.clipped_share(),
                    "mesh_open_edges": obj.volume.boundary_edges, "inside_vote_disagreement": obj.volume.disagreement,
+                   "frames_not_in_capture": missing,
                    "skipped_frames": [{"index": i, "reason": r} for i, r in capture.skipped]}
     return writer.close(augmenter.timer, description), augmenter
