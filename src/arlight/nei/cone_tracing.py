@@ -1,8 +1,8 @@
 """Voxel cone tracing (VCT, Crassin et al. 2011; thesis sections 7.4.1 and 7.4.5) through the
 scene's :class:`~arlight.nei.scene_volume.SceneVolume`.
 
-A cone marches front to back from ``start_voxels`` voxels past its origin; at distance t its
-diameter is that of its solid angle (at least one voxel), it reads the mip level whose voxels
+A cone marches front to back from ``start_voxels`` voxels past its origin plus a dither of up to
+``dither_voxels`` voxels; at distance t its diameter is that of its solid angle (at least one voxel), it reads the mip level whose voxels
 are that wide, steps half a diameter, and composites ``C += (1 - A) a' c, A += (1 - A) a'``
 with the opacity a' corrected for the step length. It stops when A exceeds ``opaque`` or the
 cone leaves the volume. The radiance returned is C / A (what the cone saw, normalised), the
@@ -20,7 +20,15 @@ from arlight.nei.scene_volume import SceneVolume
 
 class VoxelConeTracer:
     """VCT through ``volume``; start_voxels: offset from the origin against self-occlusion;
-    opaque: accumulated opacity at which a cone stops."""
+    dither_voxels: the width of a uniform per-cone addition to it; opaque: accumulated opacity
+    at which a cone stops.
+
+    The dither moves each cone's lattice of samples against the voxels. Without it, every cone
+    from a surface sampled the voxels in front of it at the same distances, and the office's
+    difference-image error jumped with the start (``med``, from the capture / from the true
+    radiance: 57.6 / 51.7 % at 2 voxels, 55.4 / 47.9 % at 3, 62.9 / 52.7 % at 4, 54.0 / 47.3 %
+    at 6): an aliasing that more samples do not average away. Dithered over [1, 3) voxels:
+    54.1 / 48.9 %, and 54.2 to 55.2 / 48.8 to 49.5 % over the other starts and widths tried."""
 
     name = "vct"
     # a cone reads voxels as wide as itself, trilinearly, so a surface shows up to about one
@@ -30,8 +38,9 @@ class VoxelConeTracer:
     horizon = 0.5
     composites = True
 
-    def __init__(self, volume: SceneVolume, start_voxels: float = 2.0, opaque: float = 0.95) -> None:
-        self.volume, self.start_voxels, self.opaque = volume, start_voxels, opaque
+    def __init__(self, volume: SceneVolume, start_voxels: float = 1.0, dither_voxels: float = 2.0,
+                 opaque: float = 0.95) -> None:
+        self.volume, self.start_voxels, self.dither_voxels, self.opaque = volume, start_voxels, dither_voxels, opaque
 
     def query(self, origins, directions, solid_angle) -> QueryResult:
         return self._march(origins, directions, solid_angle, None)[0]
@@ -82,10 +91,25 @@ class VoxelConeTracer:
             front_alpha = dr.select(in_front, alpha, front_alpha)
             return t + 0.5 * diameter, colour, alpha, hit_t, front_colour, front_alpha
 
-        state = (mi.Float(self.start_voxels * voxel) + dr.zeros(mi.Float, n), dr.zeros(mi.Color3f, n),
+        start = self.start_voxels * voxel + self.dither_voxels * voxel * _dither(origins, directions)
+        state = (start, dr.zeros(mi.Color3f, n),
                  dr.zeros(mi.Float, n), dr.full(mi.Float, np.inf, n), dr.zeros(mi.Color3f, n), dr.zeros(mi.Float, n))
         _, colour, alpha, hit_t, front_colour, front_alpha = dr.while_loop(
             state, cond, body, labels=("t", "colour", "alpha", "hit_t", "front_colour", "front_alpha"),
             label="voxel cone tracing")
         behind = (colour - front_colour) / dr.maximum(alpha - front_alpha, 1e-6)
         return QueryResult(colour / dr.maximum(alpha, 1e-6), hit_t, alpha > 0.0), 1.0 - front_alpha, behind
+
+
+def _dither(origins, directions):
+    """A number in [0, 1) per cone, hashed (TEA) from the bits of its origin and direction
+    (mi.Point3f, mi.Vector3f): another one for every cone a new sample draws, the same for the
+    same cone."""
+    mi = mitsuba()
+    import drjit as dr
+
+    def bits(value):
+        return dr.reinterpret_array(mi.UInt32, mi.Float(value))
+
+    return mi.sample_tea_float32(bits(directions.x) ^ (bits(origins.x) * 0x9E3779B9),
+                                 bits(directions.y) ^ bits(origins.y) ^ (bits(directions.z) * 0x85EBCA6B) ^ bits(origins.z))
