@@ -119,26 +119,37 @@ def render_depths(frusta: list[LightFrustum], scene, resolution: int, clamp_near
     texel centre, all frusta in one ray cast: (K, R, R) float32, inf where nothing is hit; with
     ``clamp_near`` surfaces before the near plane are put on it. Rays begin ``start`` metres from
     the light: a VAL sits on the surface that emits it, and that surface (or an emitter panel a
-    millimetre in front of it) must not shadow the whole frustum."""
+    millimetre in front of it) must not shadow the whole frustum.
+
+    One Dr.Jit kernel makes the rays (lane -> frustum and texel, the frustum's pose and aperture
+    gathered from a small table), casts them and turns the hits into depths; only the depths
+    come back. Making the 262k rays of a slice on the host and converting the hits there took
+    most of a slice's time (one slice of each kind: 44 -> 16 ms, 2-core Xeon, LLVM)."""
     mi = mitsuba()
     import drjit as dr
 
-    centres = (np.arange(resolution) + 0.5) / resolution * 2.0 - 1.0
-    y, x = np.meshgrid(centres, centres, indexing="ij")
-    grid = np.stack([x.ravel(), y.ravel(), np.ones(x.size)], axis=1)
-    directions = np.concatenate([(grid * [f.tan_half, f.tan_half, 1.0]) @ f.world_from_light[:3, :3].T
-                                 for f in frusta])
-    lengths = np.linalg.norm(directions, axis=1)
-    unit = directions / lengths[:, None]
-    origins = np.repeat(np.stack([f.world_from_light[:3, 3] for f in frusta]), len(grid), axis=0) + start * unit
-    rays = mi.Ray3f(device_arrays.points(origins), device_arrays.vectors(unit))
+    texels = resolution * resolution
+    table = device_arrays.floats(np.array([[*f.world_from_light[:3, :3].ravel(), *f.world_from_light[:3, 3],
+                                            f.tan_half, f.near] for f in frusta], np.float32).ravel())
+    lane = dr.arange(mi.UInt32, len(frusta) * texels)
+    frustum, texel = lane // texels, lane % texels
+    c = [dr.gather(mi.Float, table, frustum * FRUSTUM_CONSTANTS + k) for k in range(FRUSTUM_CONSTANTS)]
+    rotation, position, tan_half, near = c[0:9], c[9:12], c[12], c[13]
+    to_npc = 2.0 / resolution
+    local = [(mi.Float(texel % resolution) + 0.5) * to_npc - 1.0, (mi.Float(texel // resolution) + 0.5) * to_npc - 1.0]
+    local = [local[0] * tan_half, local[1] * tan_half, mi.Float(1.0)]
+    direction = mi.Vector3f(*[sum(rotation[3 * r + k] * local[k] for k in range(3)) for r in range(3)])
+    length = dr.norm(direction)
+    unit = direction / length
+    rays = mi.Ray3f(mi.Point3f(*position) + unit * start, unit)
     hit = scene.ray_intersect_preliminary(rays, coherent=True)  # texel rays from a light: packet traversal
-    valid = hit.is_valid()
-    dr.eval(hit.t, valid)  # together: read one by one, each would trace the rays again
-    depth = np.where(np.asarray(valid), (device_arrays.host(hit.t) + start) / lengths, np.inf).reshape(len(frusta), -1)
+    depth = dr.select(hit.is_valid(), (hit.t + start) / length, np.inf)
     if clamp_near:
-        depth = np.maximum(depth, np.array([f.near for f in frusta])[:, None])
-    return depth.reshape(len(frusta), resolution, resolution).astype(np.float32)
+        depth = dr.maximum(depth, near)
+    return device_arrays.host(depth, np.float32).reshape(len(frusta), resolution, resolution)
+
+
+FRUSTUM_CONSTANTS = 14  # per frustum in render_depths: world_from_light's rotation (9), position (3), tan_half, near
 
 
 RAY_START = 0.02  # metres from a VAL where its real shadow rays begin (a VAL sits on its surface)
