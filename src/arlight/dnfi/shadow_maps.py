@@ -124,7 +124,7 @@ def render_depths(frusta: list[LightFrustum], scene, resolution: int, clamp_near
     One Dr.Jit kernel makes the rays (lane -> frustum and texel, the frustum's pose and aperture
     gathered from a small table), casts them and turns the hits into depths; only the depths
     come back. Making the 262k rays of a slice on the host and converting the hits there took
-    most of a slice's time (one slice of each kind: 44 -> 16 ms, 2-core Xeon, LLVM)."""
+    most of a slice's time (one slice of each kind: 44 -> 12 ms, 2-core Xeon, LLVM)."""
     mi = mitsuba()
     import drjit as dr
 

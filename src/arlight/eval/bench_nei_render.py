@@ -7,9 +7,10 @@ measured frames, after a warm-up pass that compiles the kernels), the frame time
 errors against the path-traced ground truth of the same frames; Mitsuba's differential
 rendering at the same wall time (L_r and L_{r+v} with the same seeds; at least one sample,
 however long that takes) gives the baseline, and ``mitsuba_time_to_equal_error_ms`` the time it
-needs to reach each entry's error; the ``med`` entries rendered from the simulator's true radiance (``with_true_radiance``) show
-what the LDR capture's clipped lights cost, and ``thesis_estimator`` renders them without the
-lights sampled apart (``light_samples`` 0, :mod:`arlight.nei.light_sources`).
+needs to reach each entry's error; the ``med`` entries rendered from the simulator's true
+radiance (``with_true_radiance``) show what the LDR capture's clipped lights cost, and
+``thesis_estimator`` renders them without the lights sampled apart (``light_samples`` 0,
+:mod:`arlight.nei.light_sources`).
 Difference images are compared as :mod:`arlight.eval.augmentation_metrics` describes (blurred
 alike, and with the truth's remaining variance taken out: ``*_noise_corrected``).
 """

@@ -2,9 +2,9 @@
 scene's :class:`~arlight.nei.scene_volume.SceneVolume`.
 
 A cone marches front to back from ``start_voxels`` voxels past its origin plus a dither of up to
-``dither_voxels`` voxels; at distance t its diameter is that of its solid angle (at least one voxel), it reads the mip level whose voxels
-are that wide, steps half a diameter, and composites ``C += (1 - A) a' c, A += (1 - A) a'``
-with the opacity a' corrected for the step length. It stops when A exceeds ``opaque`` or the
+``dither_voxels`` voxels; at distance t its diameter is that of its solid angle (at least one
+voxel), it reads the mip level whose voxels are that wide, steps half a diameter, and composites
+``C += (1 - A) a' c, A += (1 - A) a'`` with the opacity a' corrected for the step length. It stops when A exceeds ``opaque`` or the
 cone leaves the volume. The radiance returned is C / A (what the cone saw, normalised), the
 distance the t where A first passed 1/2.
 """
@@ -28,7 +28,8 @@ class VoxelConeTracer:
     difference-image error jumped with the start (``med``, from the capture / from the true
     radiance: 57.6 / 51.7 % at 2 voxels, 55.4 / 47.9 % at 3, 62.9 / 52.7 % at 4, 54.0 / 47.3 %
     at 6): an aliasing that more samples do not average away. Dithered over [1, 3) voxels:
-    54.1 / 48.9 %, and 54.2 to 55.2 / 48.8 to 49.5 % over the other starts and widths tried."""
+    54.6 / 49.3 % (a trial with another hash: 54.1 to 55.2 / 48.8 to 49.5 % over the starts and
+    widths tried)."""
 
     name = "vct"
     # a cone reads voxels as wide as itself, trilinearly, so a surface shows up to about one
