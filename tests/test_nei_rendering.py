@@ -150,21 +150,6 @@ def test_cone_layers_split_at_a_distance(room):
     assert np.quantile(np.asarray(past), 0.9) < 0.1
 
 
-def test_cone_start_dither_is_uniform_and_fixed_per_cone():
-    """The per-cone dither of VCT's start: uniform on [0, 1) over many cones (chi-square over 20
-    bins, and neighbouring cones uncorrelated), the same number for the same cone."""
-    from arlight.nei.cone_tracing import _dither
-
-    origins, directions = random_rays(100_000, ROOM / 2, 0.5, seed=3)
-    o, w = device_arrays.points(origins), device_arrays.vectors(directions)
-    values = np.asarray(_dither(o, w))
-    assert values.min() >= 0.0 and values.max() < 1.0
-    counts, _ = np.histogram(values, bins=20, range=(0.0, 1.0))
-    assert stats.chisquare(counts).pvalue > 1e-3
-    assert abs(np.corrcoef(values[:-1], values[1:])[0, 1]) < 0.02
-    np.testing.assert_array_equal(np.asarray(_dither(o, w)), values)
-
-
 def test_tracing_from_the_centre_is_environment_mapping(room):
     _, impostor, centre = room
     origins, directions = random_rays(5000, centre, 0.0, seed=1)

@@ -1,10 +1,12 @@
 """Voxel cone tracing (VCT, Crassin et al. 2011; thesis sections 7.4.1 and 7.4.5) through the
 scene's :class:`~arlight.nei.scene_volume.SceneVolume`.
 
-A cone marches front to back from ``start_voxels`` voxels past its origin plus a dither of up to
-``dither_voxels`` voxels; at distance t its diameter is that of its solid angle (at least one
-voxel), it reads the mip level whose voxels are that wide, steps half a diameter, and composites
-``C += (1 - A) a' c, A += (1 - A) a'`` with the opacity a' corrected for the step length. It stops when A exceeds ``opaque`` or the
+A cone marches front to back from ``start_voxels`` voxels past its origin; at distance t its
+diameter is that of its solid angle (at least one voxel), it reads the mip level whose voxels are
+that wide (trilinearly within a level and linearly between levels, as Crassin et al.'s hardware
+filtering does), steps half a diameter, and composites ``C += (1 - A) a' c, A += (1 - A) a'``
+with the opacity a' of the read (times ``SURFACE_BOOST``, at most 1) corrected for the step
+length. It stops when A exceeds ``opaque`` or the
 cone leaves the volume. The radiance returned is C / A (what the cone saw, normalised), the
 distance the t where A first passed 1/2.
 """
@@ -17,19 +19,24 @@ from arlight.core.backend import mitsuba
 from arlight.nei.environment_query import QueryResult, cone_diameter
 from arlight.nei.scene_volume import SceneVolume
 
+# A surface fills one voxel of the finest level: read trilinearly, its opacity rises and falls
+# over two voxels and reaches 1 only at the voxel's centre, so a cone crossing a one-voxel wall
+# let 13 to 24 % through (tests/test_nei_rendering.py: test_cone_layers_split_at_a_distance).
+# Half-voxel steps always land a read of at least 3/4 on the crossing; times 1.5 it is opaque.
+SURFACE_BOOST = 1.5
+
 
 class VoxelConeTracer:
     """VCT through ``volume``; start_voxels: offset from the origin against self-occlusion;
-    dither_voxels: the width of a uniform per-cone addition to it; opaque: accumulated opacity
-    at which a cone stops.
+    opaque: accumulated opacity at which a cone stops.
 
-    The dither moves each cone's lattice of samples against the voxels. Without it, every cone
-    from a surface sampled the voxels in front of it at the same distances, and the office's
-    difference-image error jumped with the start (``med``, from the capture / from the true
-    radiance: 57.6 / 51.7 % at 2 voxels, 55.4 / 47.9 % at 3, 62.9 / 52.7 % at 4, 54.0 / 47.3 %
-    at 6): an aliasing that more samples do not average away. Dithered over [1, 3) voxels:
-    54.6 / 49.3 % (a trial with another hash: 54.1 to 55.2 / 48.8 to 49.5 % over the starts and
-    widths tried)."""
+    Trilinear lookups, because the nearest voxel of a level put every cone from a surface on the
+    same lattice of samples: the office's difference-image error jumped with the start (``med``,
+    from the capture / from the true radiance: 57.6 / 51.7 % at 2 voxels, 55.4 / 47.9 % at 3,
+    62.9 / 52.7 % at 4, 54.0 / 47.3 % at 6; a start dithered per cone gave 54.6 / 49.3 %).
+    Trilinear, with the boost: 53.8 / 45.8 %, whatever the start or dither, the object's error
+    52.0 / 35.2 -> 49.7 / 29.5 %, `vct/high` 51.5 -> 49.9 %; the frame 136 -> 205 ms (2-core
+    Xeon, LLVM)."""
 
     name = "vct"
     # a cone reads voxels as wide as itself, trilinearly, so a surface shows up to about one
@@ -39,9 +46,8 @@ class VoxelConeTracer:
     horizon = 0.5
     composites = True
 
-    def __init__(self, volume: SceneVolume, start_voxels: float = 1.0, dither_voxels: float = 2.0,
-                 opaque: float = 0.95) -> None:
-        self.volume, self.start_voxels, self.dither_voxels, self.opaque = volume, start_voxels, dither_voxels, opaque
+    def __init__(self, volume: SceneVolume, start_voxels: float = 2.0, opaque: float = 0.95) -> None:
+        self.volume, self.start_voxels, self.opaque = volume, start_voxels, opaque
 
     def query(self, origins, directions, solid_angle) -> QueryResult:
         return self._march(origins, directions, solid_angle, None)[0]
@@ -82,8 +88,9 @@ class VoxelConeTracer:
             p = mi.Point3f(*[(origins[a] + directions[a] * t - low[a]) * inv_voxel for a in range(3)])
             diameter = dr.maximum(cone_diameter(solid_angle, t), voxel)
             level = dr.log2(diameter * inv_voxel)
-            r, g, b, a = pyramid.sample(p, level)
-            corrected = 1.0 - dr.sqrt(dr.maximum(1.0 - a, 0.0))  # opacity of a half-diameter step
+            r, g, b, a = pyramid.sample(p, level, trilinear=True)
+            # opacity of a half-diameter step
+            corrected = 1.0 - dr.sqrt(dr.maximum(1.0 - dr.minimum(SURFACE_BOOST * a, 1.0), 0.0))
             weight = (1.0 - alpha) * corrected
             colour = colour + mi.Color3f(r, g, b) * (weight / dr.maximum(a, 1e-6))
             alpha = alpha + weight
@@ -92,8 +99,7 @@ class VoxelConeTracer:
             front_alpha = dr.select(in_front, alpha, front_alpha)
             return t + 0.5 * diameter, colour, alpha, hit_t, front_colour, front_alpha
 
-        start = self.start_voxels * voxel + self.dither_voxels * voxel * _dither(origins, directions)
-        state = (start, dr.zeros(mi.Color3f, n),
+        state = (mi.Float(self.start_voxels * voxel) + dr.zeros(mi.Float, n), dr.zeros(mi.Color3f, n),
                  dr.zeros(mi.Float, n), dr.full(mi.Float, np.inf, n), dr.zeros(mi.Color3f, n), dr.zeros(mi.Float, n))
         _, colour, alpha, hit_t, front_colour, front_alpha = dr.while_loop(
             state, cond, body, labels=("t", "colour", "alpha", "hit_t", "front_colour", "front_alpha"),
@@ -101,16 +107,3 @@ class VoxelConeTracer:
         behind = (colour - front_colour) / dr.maximum(alpha - front_alpha, 1e-6)
         return QueryResult(colour / dr.maximum(alpha, 1e-6), hit_t, alpha > 0.0), 1.0 - front_alpha, behind
 
-
-def _dither(origins, directions):
-    """A number in [0, 1) per cone, hashed (TEA) from the bits of its origin and direction
-    (mi.Point3f, mi.Vector3f): another one for every cone a new sample draws, the same for the
-    same cone."""
-    mi = mitsuba()
-    import drjit as dr
-
-    def bits(value):
-        return dr.reinterpret_array(mi.UInt32, mi.Float(value))
-
-    return mi.sample_tea_float32(bits(directions.x) ^ (bits(origins.x) * 0x9E3779B9),
-                                 bits(directions.y) ^ bits(origins.y) ^ (bits(directions.z) * 0x85EBCA6B) ^ bits(origins.z))
