@@ -11,6 +11,7 @@ from rich.console import Console
 
 from arlight.eval import bench_dnfi_client, bench_dnfi_net, bench_dnfi_server, bench_nei_capture, bench_nei_render
 
+LOG_WIDTH = 180  # columns of a benchmark's table when the output is not a terminal
 BENCHES = {"nei-capture": bench_nei_capture, "nei-render": bench_nei_render, "dnfi-server": bench_dnfi_server,
            "dnfi-client": bench_dnfi_client, "dnfi-net": bench_dnfi_net}
 
@@ -31,5 +32,8 @@ def bench(
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"{name}.json"
     path.write_text(json.dumps(figures, indent=1))
-    console.print(module.table(figures))
+    # piped into a log, a console is 80 columns wide and the tables' cells wrap into unreadable
+    # stubs ("em/l…"); a terminal keeps its own width
+    wide = console if console.is_terminal else Console(width=LOG_WIDTH)
+    wide.print(module.table(figures))
     console.print(f"wrote {path}")
