@@ -113,6 +113,9 @@ def projection_table(frusta: list[LightFrustum]) -> np.ndarray:
     return table.reshape(len(frusta), 12)
 
 
+FRUSTUM_CONSTANTS = 14  # per frustum in render_depths: world_from_light's rotation (9), position (3), tan_half, near
+
+
 def render_depths(frusta: list[LightFrustum], scene, resolution: int, clamp_near: bool,
                   start: float = 0.0) -> np.ndarray:
     """Depth along each frustum's axis of the nearest surface of ``scene`` (Mitsuba) through each
@@ -147,9 +150,6 @@ def render_depths(frusta: list[LightFrustum], scene, resolution: int, clamp_near
     if clamp_near:
         depth = dr.maximum(depth, near)
     return device_arrays.host(depth, np.float32).reshape(len(frusta), resolution, resolution)
-
-
-FRUSTUM_CONSTANTS = 14  # per frustum in render_depths: world_from_light's rotation (9), position (3), tan_half, near
 
 
 RAY_START = 0.02  # metres from a VAL where its real shadow rays begin (a VAL sits on its surface)

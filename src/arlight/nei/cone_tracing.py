@@ -6,9 +6,8 @@ diameter is that of its solid angle (at least one voxel), it reads the mip level
 that wide (trilinearly within a level and linearly between levels, as Crassin et al.'s hardware
 filtering does), steps half a diameter, and composites ``C += (1 - A) a' c, A += (1 - A) a'``
 with the opacity a' of the read (times ``SURFACE_BOOST``, at most 1) corrected for the step
-length. It stops when A exceeds ``opaque`` or the
-cone leaves the volume. The radiance returned is C / A (what the cone saw, normalised), the
-distance the t where A first passed 1/2.
+length. It stops when A exceeds ``opaque`` or the cone leaves the volume. The radiance returned
+is C / A (what the cone saw, normalised), the distance the t where A first passed 1/2.
 """
 
 from __future__ import annotations
@@ -35,7 +34,7 @@ class VoxelConeTracer:
     from the capture / from the true radiance: 57.6 / 51.7 % at 2 voxels, 55.4 / 47.9 % at 3,
     62.9 / 52.7 % at 4, 54.0 / 47.3 % at 6; a start dithered per cone gave 54.6 / 49.3 %).
     Trilinear, with the boost: 53.8 / 45.8 %, whatever the start or dither, the object's error
-    52.0 / 35.2 -> 49.7 / 29.5 %, `vct/high` 51.5 -> 49.9 %; the frame 136 -> 205 ms (2-core
+    52.0 / 35.2 -> 49.7 / 29.5 %, ``vct/high`` 51.5 -> 49.9 %; the frame 136 -> 205 ms (2-core
     Xeon, LLVM)."""
 
     name = "vct"
@@ -106,4 +105,3 @@ class VoxelConeTracer:
             label="voxel cone tracing")
         behind = (colour - front_colour) / dr.maximum(alpha - front_alpha, 1e-6)
         return QueryResult(colour / dr.maximum(alpha, 1e-6), hit_t, alpha > 0.0), 1.0 - front_alpha, behind
-
