@@ -55,3 +55,18 @@ def test_time_to_equal_error_follows_a_power_law_curve_exactly():
     assert np.isclose(time_to_error(curve, 0.8 / np.sqrt(8.0)), 800.0)
     assert time_to_error(curve, 0.9) == 100.0
     assert time_to_error(curve, 0.1) == np.inf
+
+
+def test_lambertian_world_takes_off_only_the_glossy_coats():
+    from arlight.eval.bench_nei_render import lambertian_world
+    from arlight.world.builtin_scenes import builtin_scene
+
+    scene, _ = builtin_scene("office")
+    assert scene.materials["table_top"].glossy  # the office has a glossy table top to take off
+    matte = lambertian_world(scene)
+    assert not any(material.glossy for material in matte.materials.values())
+    assert scene.materials["table_top"].glossy  # the scene itself is left as it was
+    for name, material in scene.materials.items():
+        assert matte.materials[name].albedo == material.albedo
+        assert matte.materials[name].texture == material.texture
+    assert matte.shapes == scene.shapes

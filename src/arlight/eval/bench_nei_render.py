@@ -10,7 +10,10 @@ however long that takes) gives the baseline, and ``mitsuba_time_to_equal_error_m
 needs to reach each entry's error; the ``med`` entries rendered from the simulator's true
 radiance (``with_true_radiance``) show what the LDR capture's clipped lights cost, and
 ``thesis_estimator`` renders them without the lights sampled apart (``light_samples`` 0,
-:mod:`arlight.nei.light_sources`).
+:mod:`arlight.nei.light_sources`). Every entry is also measured against the truth of the
+office with all its surfaces Lambertian (``lambertian_world``, the glossy table top made matte):
+the capture stays the glossy one, so the gap shows what the thesis's Lambertian model of the
+real surfaces (eq. 7.8) cannot render, the Bunny's reflection in the table.
 Difference images are compared as :mod:`arlight.eval.augmentation_metrics` describes (blurred
 alike, and with the truth's remaining variance taken out: ``*_noise_corrected``).
 """
@@ -134,11 +137,19 @@ def mean_errors(errors: list[dict]) -> dict:
             for key in ("delta_rel_rmse", "delta_rel_rmse_noise_corrected", "object_rel_rmse")}
 
 
+def lambertian_world(scene):
+    """``scene`` with every material's glossy coat taken off (specular 0): the world eq. 7.8 models."""
+    matte = {name: material.model_copy(update={"specular": 0.0}) for name, material in scene.materials.items()}
+    return scene.model_copy(update={"materials": matte})
+
+
 def render_entry(cloud, camera, obj, settings: AugmentSettings, frames: dict, truths: dict, gains0,
-                 repeats: int) -> dict:
+                 repeats: int, matte_truths: dict | None = None) -> dict:
     """Time one method and preset over ``frames`` (after a warm-up pass) and measure its errors:
     each repeat renders with another seed, and the errors are means over frames and seeds (the
-    seeds' own means in ``delta_rel_rmse_per_seed``: one seed's figure moves by a few points)."""
+    seeds' own means in ``delta_rel_rmse_per_seed``: one seed's figure moves by a few points).
+    With ``matte_truths`` (the frames' truths of :func:`lambertian_world`), the same errors
+    against them in ``lambertian_world``."""
     augmenter = Augmenter(cloud, camera, obj, settings)
     build_ms = augmenter.timer.medians_ms()["build_representation"]
     first = time.perf_counter()
@@ -146,15 +157,19 @@ def render_entry(cloud, camera, obj, settings: AugmentSettings, frames: dict, tr
         augmenter.render(frame)
     warm_up_ms = (time.perf_counter() - first) * 1e3 / len(frames)
     augmenter.timer = StepTimer()
-    per_seed = []
+    per_seed, matte = [], []
     for seed in range(repeats):
         errors = []
         for index, frame in frames.items():
             result = augmenter.render(frame, seed)
             errors.append(augmentation_errors(result.delta, result.augmented_reference, truths[index], gains0))
+            if matte_truths is not None:
+                matte.append(augmentation_errors(result.delta, result.augmented_reference, matte_truths[index], gains0))
         per_seed.append(errors)
     entry = timing_figures(augmenter.timer)
     entry.update(mean_errors([e for errors in per_seed for e in errors]))
+    if matte:
+        entry["lambertian_world"] = mean_errors(matte)
     entry["delta_rel_rmse_per_seed"] = [mean_errors(errors)["delta_rel_rmse"] for errors in per_seed]
     entry.update(build_representation_ms=build_ms, first_pass_ms=warm_up_ms)
     return entry
@@ -175,6 +190,10 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
     log.info("the path-traced truth of frames %s at %d spp (cached after the first run)", list(frames), truth_spp)
     truths = {i: augmentation_truth(scene, base_dir, capture.camera, poses[i], RenderSettings(spp=truth_spp, seed=99),
                                     device, truth.states[i]) for i in frames}
+    log.info("the truth of the same frames in the office with all surfaces Lambertian (cached after the first run)")
+    matte_truths = {i: augmentation_truth(lambertian_world(scene), base_dir, capture.camera, poses[i],
+                                          RenderSettings(spp=truth_spp, seed=99), device, truth.states[i])
+                    for i in frames}
     gains0 = truth.states[0].gains()
     objects: dict[tuple, VirtualObject] = {}
     entries: dict[str, dict] = {}
@@ -188,7 +207,7 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
             settings = AugmentSettings(method=method, quality=quality, acquisition=acquisition)
             log.info("%s/%s", method, name)
             entries[f"{method}/{name}"] = render_entry(cloud, capture.camera, objects[key], settings, frames, truths,
-                                                       gains0, repeats)
+                                                       gains0, repeats, matte_truths)
     renderer = RealityRenderer(scene, base_dir, use_cache=False)
     log.info("Mitsuba's differential rendering at increasing spp, for the equal-time comparison")
     curve = mitsuba_equal_time(renderer, capture.camera, poses, truths)
@@ -210,23 +229,25 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
     for method in METHODS:  # the same renderers on the true radiance: what the capture costs
         settings = AugmentSettings(method=method, quality=PRESETS["med"], acquisition=acquisition)
         entry = render_entry(true_light, capture.camera, objects[tuple(PRESETS["med"].object_volume)], settings,
-                             frames, truths, gains0, repeats)
+                             frames, truths, gains0, repeats, matte_truths)
         with_true_radiance[f"{method}/med"] = {k: entry[k] for k in ("delta_rel_rmse", "delta_rel_rmse_noise_corrected",
-                                                                    "object_rel_rmse", "delta_rel_rmse_per_seed")}
+                                                                    "object_rel_rmse", "delta_rel_rmse_per_seed",
+                                                                    "lambertian_world")}
     high = PRESETS["high"]
     converging = []
     for passes in progressive:  # every evaluated frame: the errors' means, and each frame's
         settings = AugmentSettings(method="dit", quality=high, progressive=passes, acquisition=acquisition)
         log.info("progressive dit/high, %d passes", passes)
         augmenter = Augmenter(cloud, capture.camera, objects[tuple(high.object_volume)], settings)
-        per_frame, seconds = {}, []
+        per_frame, matte, seconds = {}, [], []
         for index, frame in frames.items():
             start = time.perf_counter()
             result = augmenter.render(frame)
             seconds.append(time.perf_counter() - start)
             per_frame[index] = augmentation_errors(result.delta, result.augmented_reference, truths[index], gains0)
+            matte.append(augmentation_errors(result.delta, result.augmented_reference, matte_truths[index], gains0))
         converging.append({"passes": passes, "seconds": float(np.median(seconds)), "per_frame": per_frame,
-                           **mean_errors(list(per_frame.values()))})
+                           **mean_errors(list(per_frame.values())), "lambertian_world": mean_errors(matte)})
     return {"machine": machine_info(), "backend": machine_info()["backend"], "resolution": list(resolution),
             "capture": {"scan_frames": scan_frames, "orbit_frames": orbit_frames, "spp": spp,
                         "depth": "dense", "points": len(cloud)},
@@ -242,26 +263,29 @@ def table(figures: dict) -> Table:
     """One row per method and preset."""
     t = Table(title=f"nei-render ({figures['resolution'][0]}x{figures['resolution'][1]}, {figures['backend']})")
     for column in ("entry", "frame ms", "Hz", "delta rel RMSE", "(seeds)", "(noise-corr.)", "object rel RMSE",
-                   "Mitsuba same time", "(noise-corr.)", "Mitsuba to equal error"):
+                   "Lambertian world", "Mitsuba same time", "(noise-corr.)", "Mitsuba to equal error"):
         t.add_column(column, justify="left" if column == "entry" else "right")
 
     def seeds(e: dict) -> str:
         return f"{min(e['delta_rel_rmse_per_seed']):.1%}-{max(e['delta_rel_rmse_per_seed']):.1%}"
 
+    def matte(e: dict) -> str:
+        return f"{e['lambertian_world']['delta_rel_rmse']:.1%}" if "lambertian_world" in e else ""
+
     for name, e in figures["entries"].items():
         t.add_row(name, f"{e['frame_ms']:.0f}", f"{e['hz']:.1f}", f"{e['delta_rel_rmse']:.1%}", seeds(e),
-                  f"{e['delta_rel_rmse_noise_corrected']:.1%}", f"{e['object_rel_rmse']:.1%}",
+                  f"{e['delta_rel_rmse_noise_corrected']:.1%}", f"{e['object_rel_rmse']:.1%}", matte(e),
                   f"{e['mitsuba_equal_time_delta_rel_rmse']:.1%} @{e['mitsuba_equal_time_spp']}spp",
                   f"{e['mitsuba_equal_time_delta_rel_rmse_noise_corrected']:.1%}",
                   f"{e['mitsuba_time_to_equal_error_ms']:.0f} ms")
     for name, e in figures.get("thesis_estimator", {}).items():
         t.add_row(f"{name} (no lights apart)", f"{e['frame_ms']:.0f}", f"{e['hz']:.1f}", f"{e['delta_rel_rmse']:.1%}",
-                  seeds(e), f"{e['delta_rel_rmse_noise_corrected']:.1%}", f"{e['object_rel_rmse']:.1%}", "", "", "")
+                  seeds(e), f"{e['delta_rel_rmse_noise_corrected']:.1%}", f"{e['object_rel_rmse']:.1%}", "", "", "", "")
     for name, e in figures.get("with_true_radiance", {}).items():
         t.add_row(f"{name} (true radiance)", "", "", f"{e['delta_rel_rmse']:.1%}", seeds(e),
-                  f"{e['delta_rel_rmse_noise_corrected']:.1%}", f"{e['object_rel_rmse']:.1%}", "", "", "")
+                  f"{e['delta_rel_rmse_noise_corrected']:.1%}", f"{e['object_rel_rmse']:.1%}", matte(e), "", "", "")
     for point in figures["progressive_dit_high"]:
         t.add_row(f"dit/high x{point['passes']} passes", f"{point['seconds'] * 1e3:.0f}", "",
                   f"{point['delta_rel_rmse']:.1%}", "", f"{point['delta_rel_rmse_noise_corrected']:.1%}",
-                  f"{point['object_rel_rmse']:.1%}", "", "", "")
+                  f"{point['object_rel_rmse']:.1%}", matte(point), "", "", "")
     return t
