@@ -143,8 +143,11 @@ def test_cone_layers_split_at_a_distance(room):
     distance, colour = box_exit(origins, directions)
     o, w = device_arrays.points(origins), device_arrays.vectors(directions)
     cone = mi.Float(np.full(len(origins), 0.01))
-    before, behind = tracer.layers_behind(o, w, cone, mi.Float(0.5 * distance))
-    past, _ = tracer.layers_behind(o, w, cone, mi.Float(distance + 0.2))
+    def split_at(t):  # lifted along the axis itself: the same as starting further along
+        return tracer.layers_behind(o, w, cone, device_arrays.points(origins + directions * t[:, None]), w)
+
+    before, behind = split_at(0.5 * distance)
+    past, _ = split_at(distance + 0.2)
     assert np.asarray(before).min() > 0.99
     assert np.median(np.abs(np.asarray(behind).T - colour).max(axis=1)) < 0.05
     assert np.quantile(np.asarray(past), 0.9) < 0.1
@@ -160,10 +163,10 @@ def test_tracing_from_the_centre_is_environment_mapping(room):
     assert np.mean(np.all(traced == mapped, axis=1)) > 0.99
 
 
-def room_with_table(table_height: float = 1.0, half_side: float = 0.5, step: float = 0.02):
+def cloud_with_table(table_height: float = 1.0, half_side: float = 0.5, step: float = 0.02):
     """The box room with a horizontal table top (a square of side 2 ``half_side`` at
-    ``table_height``, sampled every ``step`` metres) in its middle, and a distance impostor 15 cm
-    above the table's centre, where an object on it would stand."""
+    ``table_height``, sampled every ``step`` metres, radiance 0.5) in its middle, and the point
+    15 cm above the table's centre, where an object on it would stand: (cloud, centre (3,))."""
     cloud = box_room(step)
     centre = np.array([2.0, table_height + 0.15, 2.5])
     u, v = np.meshgrid(np.arange(-half_side, half_side, step) + step / 2, np.arange(-half_side, half_side, step) + step / 2)
@@ -172,7 +175,36 @@ def room_with_table(table_height: float = 1.0, half_side: float = 0.5, step: flo
                        np.concatenate([cloud.normals, np.tile([0.0, 1.0, 0.0], (len(top), 1)).astype(np.float32)]),
                        np.concatenate([cloud.radiance, np.full((len(top), 3), 0.5, np.float32)]),
                        np.ones(len(cloud.positions) + len(top), np.float32))
+    return cloud, centre
+
+
+def room_with_table(step: float = 0.02):
+    """:func:`cloud_with_table` with a distance impostor at its centre: (impostor, centre)."""
+    cloud, centre = cloud_with_table(step=step)
     return DistanceImpostor.build(HashGrid.from_cloud(cloud, cell_size=step), centre, 256), centre
+
+
+def test_cones_split_over_a_table_see_past_it():
+    """A cone from the table top that grazes it at 15 degrees, split 30 cm along (where an object
+    on the table would be), has nothing in front of the split (the table's plane cannot hide
+    anything above it) and finds the walls behind it, not the table's own grey voxels."""
+    mi = mitsuba()
+    cloud, centre = cloud_with_table()
+    tracer = VoxelConeTracer(SceneVolume.build(cloud, 128))
+    rng = np.random.default_rng(5)
+    count = 200
+    origins = np.column_stack([centre[0] + rng.uniform(-0.3, 0.3, count), np.full(count, 1.01),
+                               centre[2] + rng.uniform(-0.3, 0.3, count)])
+    azimuth, elevation = rng.uniform(0, 2 * np.pi, count), np.radians(15.0)
+    directions = np.column_stack([np.cos(azimuth) * np.cos(elevation), np.full(count, np.sin(elevation)),
+                                  np.sin(azimuth) * np.cos(elevation)])
+    _, wall = box_exit(origins, directions)
+    o, w = device_arrays.points(origins), device_arrays.vectors(directions)
+    up = device_arrays.vectors(np.tile([0.0, 1.0, 0.0], (count, 1)))
+    front, behind = tracer.layers_behind(o, w, mi.Float(np.full(count, 0.05)),
+                                         device_arrays.points(origins + 0.3 * directions), up)
+    assert np.median(np.asarray(front)) > 0.95
+    assert np.median(np.abs(np.asarray(behind).T - wall).max(axis=1)) < 0.15
 
 
 def test_a_near_surface_hides_what_lies_behind_it_in_the_impostor():

@@ -45,16 +45,32 @@ class VoxelConeTracer:
     horizon = 0.5
     composites = True
 
-    def __init__(self, volume: SceneVolume, start_voxels: float = 2.0, opaque: float = 0.95) -> None:
+    def __init__(self, volume: SceneVolume, start_voxels: float = 2.0, opaque: float = 0.95,
+                 lift_voxels: float = 1.5) -> None:
         self.volume, self.start_voxels, self.opaque = volume, start_voxels, opaque
+        self.lift_voxels = lift_voxels
 
     def query(self, origins, directions, solid_angle) -> QueryResult:
         return self._march(origins, directions, solid_angle, None)[0]
 
-    def layers_behind(self, origins, directions, solid_angle, split):
-        """Split each cone at ``split`` metres (mi.Float): (transmittance of the layers in front
-        of it, mi.Float; the radiance the layers behind it composite, normalised, mi.Color3f)."""
-        _, transmittance, behind = self._march(origins, directions, solid_angle, split)
+    def layers_behind(self, origins, directions, solid_angle, at, normals):
+        """Split cones from surface points (``origins``, unit ``normals``, mi.Vector3f) where
+        they reach the points ``at`` (mi.Point3f): (transmittance of the layers in front, mi.Float;
+        the radiance the layers behind composite, normalised, mi.Color3f).
+
+        These cones start ``lift_voxels`` voxels above the surface along its normal, so that what
+        lies behind the split is what an object there hides, not the surface the cone starts from
+        (a plane cannot see itself). Without the lift, the office's cones from the table towards
+        the Bunny composited so much of the table that only 0.26 of them on average was left in
+        front of the Bunny, and the dark table stood for what it hid: VCT's shadow came out 0.68
+        as strong as DIT's, the difference image's error 53.8 % from the capture (56.8 % against
+        the office with Lambertian surfaces only). With 1.5 voxels: 49.8 % (50.3 %); from the
+        true radiance 32.3 -> 31.3 % against the Lambertian office, but 45.8 -> 49.8 % against the
+        glossy one, whose Bunny reflected in the table top the weak shadow had offset."""
+        import drjit as dr
+
+        lifted = origins + normals * (self.lift_voxels * float(self.volume.voxel))
+        _, transmittance, behind = self._march(lifted, directions, solid_angle, dr.norm(at - lifted))
         return transmittance, behind
 
     def _march(self, origins, directions, solid_angle, split):

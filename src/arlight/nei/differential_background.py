@@ -34,13 +34,14 @@ from arlight.nei.surface_sampling import lane_rng, surface_cone
 
 @dataclass
 class DifferentialPlan:
-    """The traced candidates of P surface points: hits ``(P,)`` int, |H| per point; origins
-    (device, P lanes); directions and solid angles (device, ``cache`` slots per point, the
-    first min(|H|, cache) of each filled in drawing order)."""
+    """The traced candidates of P surface points: hits ``(P,)`` int, |H| per point; origins and
+    unit normals (device, P lanes); directions and solid angles (device, ``cache`` slots per
+    point, the first min(|H|, cache) of each filled in drawing order)."""
 
     samples: int
     cache: int
     origins: object
+    normals: object
     directions: object
     solid_angle: object
     hits: np.ndarray
@@ -60,7 +61,7 @@ class DifferentialPlan:
         mi = mitsuba()
         count = len(positions)
         if count == 0:
-            return cls(samples, cache, None, None, None, np.zeros(0, np.int64))
+            return cls(samples, cache, None, None, None, None, np.zeros(0, np.int64))
         n = device_arrays.vectors(normals)
         origins = device_arrays.points(positions) + n * offset
         directions, solid_angle = dr.zeros(mi.Vector3f, count * cache), dr.zeros(mi.Float, count * cache)
@@ -75,8 +76,8 @@ class DifferentialPlan:
             return in_box
 
         hits = count_per_point(count, samples, seed, candidate, "differential candidates")
-        dr.eval(origins, directions, solid_angle)
-        return cls(samples, cache, origins, directions, solid_angle, hits)
+        dr.eval(origins, n, directions, solid_angle)
+        return cls(samples, cache, origins, n, directions, solid_angle, hits)
 
     @property
     def affected(self) -> np.ndarray:
@@ -99,7 +100,8 @@ class DifferentialPlan:
             return delta
         owner, slot = kept_slots(traced, self.cache)
         hidden = environment if hidden is None else hidden
-        o = device_arrays.take(self.origins, device_arrays.uints(owner))
+        owner_lanes = device_arrays.uints(owner)
+        o = device_arrays.take(self.origins, owner_lanes)
         index = device_arrays.uints(slot)
         w, cone = device_arrays.take(self.directions, index), device_arrays.take(self.solid_angle, index)
         # the object blocks the cone's axis as a ray: the widest cones' "largest occupancy along
@@ -108,9 +110,10 @@ class DifferentialPlan:
         if environment.composites:
             # the object is one more layer where the axis first touches it: seen through the
             # layers in front (cutting the cone where its own opacity passed 1/2 hid the object
-            # behind the grazed surface around x), hiding those behind
+            # behind the grazed surface around x), hiding those behind; the cone split there
+            # starts off the surface along its normal (VoxelConeTracer.layers_behind)
             hit = volume.march(o, w, ray)
-            visible, behind = hidden.layers_behind(o, w, cone, dr.norm(hit.position - o))
+            visible, behind = hidden.layers_behind(o, w, cone, hit.position, device_arrays.take(self.normals, owner_lanes))
         else:
             real = hidden.query(o, w, cone)
             hit = volume.march(o, w, ray, t_limit=real.distance)

@@ -32,8 +32,9 @@ class EnvironmentQuery(Protocol):
     tangent plane, None for no limit (see :func:`arlight.nei.surface_sampling.surface_cone`)."""
     composites: bool
     """True where the answer composites semi-transparent layers along the cone (VCT); such a
-    query also has ``layers_behind(origins, directions, solid_angle, split)``: the layers' transmittance
-    in front of ``split`` metres and the radiance behind it."""
+    query also has ``layers_behind(origins, directions, solid_angle, at, normals)``: for cones
+    from surface points (unit ``normals``), the layers' transmittance in front of the points
+    ``at`` and the radiance behind them."""
 
     def query(self, origins, directions, solid_angle) -> QueryResult: ...
 
