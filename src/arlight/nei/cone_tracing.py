@@ -63,10 +63,11 @@ class VoxelConeTracer:
         (a plane cannot see itself). Without the lift, the office's cones from the table towards
         the Bunny composited so much of the table that only 0.26 of them on average was left in
         front of the Bunny, and the dark table stood for what it hid: VCT's shadow came out 0.68
-        as strong as DIT's, the difference image's error 53.8 % from the capture (two seeds; 56.8 % against
-        the office with Lambertian surfaces only). With 1.5 voxels: 49.8 % (50.3 %); from the
-        true radiance 32.3 -> 31.3 % against the Lambertian office, but 45.8 -> 49.8 % against the
-        glossy one, whose Bunny reflected in the table top the weak shadow had offset."""
+        as strong as DIT's, the difference image's error 53.8 % from the capture (two seeds;
+        56.8 % against the office with Lambertian surfaces only). With 1.5 voxels: 49.8 % (50.3
+        %); from the true radiance 32.3 -> 31.3 % against the Lambertian office, but 45.8 -> 49.8
+        % against the glossy one, whose Bunny reflected in the table top the weak shadow had
+        offset."""
         import drjit as dr
 
         lifted = origins + normals * (self.lift_voxels * float(self.volume.voxel))
