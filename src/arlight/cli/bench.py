@@ -11,7 +11,7 @@ from rich.console import Console
 
 from arlight.eval import bench_dnfi_client, bench_dnfi_net, bench_dnfi_server, bench_nei_capture, bench_nei_render
 
-LOG_WIDTH = 180  # columns of a benchmark's table when the output is not a terminal
+LOG_WIDTH = 180  # columns of a benchmark's table and of log lines when the output is not a terminal
 BENCHES = {"nei-capture": bench_nei_capture, "nei-render": bench_nei_render, "dnfi-server": bench_dnfi_server,
            "dnfi-client": bench_dnfi_client, "dnfi-net": bench_dnfi_net}
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 
 import typer
+from rich.console import Console
 from rich.logging import RichHandler
 
 from arlight.cli import augment, bench, capture, capture_info, demo, dnfi, groundtruth, info, serve, simulate
@@ -15,8 +16,10 @@ app = typer.Typer(no_args_is_help=True, add_completion=False,
 
 @app.callback()
 def _setup(verbose: bool = typer.Option(False, "--verbose", "-v", help="Print debug messages.")) -> None:
-    logging.basicConfig(level=logging.DEBUG if verbose else logging.WARNING, format="%(message)s",
-                        handlers=[RichHandler(show_time=False, show_path=False)])
+    console = Console()  # piped into a log, as wide as a benchmark's table: 80 columns wrapped each stage's line
+    handler = RichHandler(show_time=False, show_path=False,
+                          console=console if console.is_terminal else Console(width=bench.LOG_WIDTH))
+    logging.basicConfig(level=logging.DEBUG if verbose else logging.WARNING, format="%(message)s", handlers=[handler])
 
 
 app.command("info")(info.info)
