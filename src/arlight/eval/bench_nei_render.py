@@ -191,7 +191,8 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
     truths = {i: augmentation_truth(scene, base_dir, capture.camera, poses[i], RenderSettings(spp=truth_spp, seed=99),
                                     device, truth.states[i]) for i in frames}
     log.info("the truth of the same frames in the office with all surfaces Lambertian (cached after the first run)")
-    matte_truths = {i: augmentation_truth(lambertian_world(scene), base_dir, capture.camera, poses[i],
+    matte_scene = lambertian_world(scene)
+    matte_truths = {i: augmentation_truth(matte_scene, base_dir, capture.camera, poses[i],
                                           RenderSettings(spp=truth_spp, seed=99), device, truth.states[i])
                     for i in frames}
     gains0 = truth.states[0].gains()
