@@ -36,6 +36,9 @@ def augment(
     progressive: int = typer.Option(1, min=1, help="Passes averaged per frame (new seeds, sub-pixel jitter)."),
     light_samples: int = typer.Option(4, min=0, help="Shadow rays per pixel to the bright lights extracted from the "
                                       "point cloud (0: all light through the cones, as in the thesis)."),
+    recover_lights: bool = typer.Option(True, "--recover-lights/--keep-clipped-lights",
+                                        help="Scale the lights the camera saturated by gains fitted to the room's "
+                                        "shading (arlight.nei.clipped_lights), or keep them as captured."),
     material: str = typer.Option("lambert", help="Object material: lambert, phong or metal."),
     albedo: str = typer.Option("0.7,0.7,0.7", help="R,G,B diffuse albedo of the object."),
     frames: str = typer.Option("", help="Frame indices to augment, e.g. 0,5,10-20 (default: all)."),
@@ -60,11 +63,12 @@ def augment(
         if obj.volume.boundary_edges:
             console.print(f"[yellow]note:[/yellow] {object} is not watertight ({obj.volume.boundary_edges} open "
                           f"edges); inside votes disagree for {obj.volume.disagreement:.1%} of its voxels")
-        note = stored.cloud.clipping_note()
+        note = None if recover_lights else stored.cloud.clipping_note()
         if note:
             console.print(f"[yellow]note:[/yellow] {note}")
         settings = AugmentSettings(method=method, quality=chosen, progressive=progressive,
-                                   acquisition=AcquisitionSettings(gbuffer=stored.gbuffer), light_samples=light_samples)
+                                   acquisition=AcquisitionSettings(gbuffer=stored.gbuffer), light_samples=light_samples,
+                                   recover_lights=recover_lights)
         wanted = indices(frames) if frames else None
         source = open_capture(stored.capture, stored.format)
         present, missing = requested_frames(source, wanted)
@@ -77,6 +81,9 @@ def augment(
     except (CaptureError, ReconstructionError, PointCloudError, MeshError, ValueError) as error:
         console.print(f"[red]error:[/red] {error}")
         raise typer.Exit(1) from error
+    for light in augmenter.recovery.lights:
+        console.print(f"clipped light at {', '.join(f'{v:.2f}' for v in light.centre)} ({light.samples} points): "
+                      f"radiance x {light.gain:.2f}, fitted to the room's shading")
     console.print(augmenter.timer.table(f"augmentation, {method} {quality} (thesis table 7.2)"))
     console.print(f"{figures['frames']} frames, {figures['frame_ms']:.0f} ms a frame ({figures['hz']:.1f} Hz); "
                   f"wrote {out / 'frames'}, {out / 'difference'}, {out / 'augmented.mp4'}, {out / 'timing.json'}")

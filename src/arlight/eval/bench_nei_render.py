@@ -10,10 +10,13 @@ however long that takes) gives the baseline, and ``mitsuba_time_to_equal_error_m
 needs to reach each entry's error; the ``med`` entries rendered from the simulator's true
 radiance (``with_true_radiance``) show what the LDR capture's clipped lights cost, and
 ``thesis_estimator`` renders them without the lights sampled apart (``light_samples`` 0,
-:mod:`arlight.nei.light_sources`). Every entry is also measured against the truth of the
-office with all its surfaces Lambertian (``lambertian_world``, the glossy table top made matte):
-the capture stays the glossy one, so the gap shows what the thesis's Lambertian model of the
-real surfaces (eq. 7.8) cannot render, the Bunny's reflection in the table.
+:mod:`arlight.nei.light_sources`). Every entry renders the cloud with its clipped lights'
+gains recovered once (:mod:`arlight.nei.clipped_lights`; ``light_recovery`` lists them beside
+the true ones), ``lights_as_captured`` the ``med`` entries without. Every entry is also
+measured against the truth of the office with all its surfaces Lambertian
+(``lambertian_world``, the glossy table top made matte): the capture stays the glossy one, so
+the gap shows what the thesis's Lambertian model of the real surfaces (eq. 7.8) cannot render,
+the Bunny's reflection in the table.
 Difference images are compared as :mod:`arlight.eval.augmentation_metrics` describes (blurred
 alike, and with the truth's remaining variance taken out: ``*_noise_corrected``).
 """
@@ -29,6 +32,7 @@ import numpy as np
 from rich.table import Table
 
 from arlight.capture import open_capture
+from arlight.core.colour import luminance
 from arlight.core.image_io import read_image
 from arlight.core.materials import ObjectMaterial
 from arlight.core.pointcloud_io import PointCloud
@@ -39,6 +43,7 @@ from arlight.eval.machine import machine_info
 from arlight.nei.acquisition import AcquisitionSettings
 from arlight.nei.augment_outputs import timing_figures
 from arlight.nei.augmentation import METHODS, Augmenter, AugmentSettings
+from arlight.nei.clipped_lights import LightRecovery, recover_clipped_lights
 from arlight.nei.quality import PRESETS
 from arlight.nei.reconstruction import reconstruct, write_reconstruction
 from arlight.nei.virtual_object import VirtualObject
@@ -87,6 +92,15 @@ def true_radiance_cloud(cloud: PointCloud, truth: SimulationTruth, camera, frame
         found[seen] = True
     return PointCloud(cloud.positions, cloud.normals, radiance.astype(np.float32), cloud.confidence,
                       cloud.clipped & ~found)
+
+
+def recovery_figures(recovery: LightRecovery, ms: float, cloud: PointCloud, true_light: PointCloud) -> dict:
+    """The clipped lights' recovered gains beside their true ones (the true radiance's luminance
+    summed over the light's samples, over the captured one's) and the recovery's time."""
+    lights = [{**light.to_json(), "true_gain": float(luminance(true_light.radiance[light.indices]).sum()
+                                                     / max(luminance(cloud.radiance[light.indices]).sum(), 1e-12))}
+              for light in recovery.lights]
+    return {"ms": ms, "fit_points": recovery.fit_points, "patches": recovery.patches, "lights": lights}
 
 
 def mitsuba_equal_time(renderer: RealityRenderer, camera, poses: dict, truths: dict) -> list[dict]:
@@ -196,6 +210,10 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
                                           RenderSettings(spp=truth_spp, seed=99), device, truth.states[i])
                     for i in frames}
     gains0 = truth.states[0].gains()
+    log.info("the clipped lights' gains, fitted to the room's shading")
+    start = time.perf_counter()
+    recovered, recovery = recover_clipped_lights(cloud)
+    recovery_ms = (time.perf_counter() - start) * 1e3
     objects: dict[tuple, VirtualObject] = {}
     entries: dict[str, dict] = {}
     acquisition = AcquisitionSettings(gbuffer=resolution)
@@ -205,9 +223,9 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
             if key not in objects:
                 objects[key] = VirtualObject(mesh, placed.position, placed.scale, placed.rotate_y_deg,
                                              ObjectMaterial("lambert", albedo), quality.object_volume)
-            settings = AugmentSettings(method=method, quality=quality, acquisition=acquisition)
+            settings = AugmentSettings(method=method, quality=quality, acquisition=acquisition, recover_lights=False)
             log.info("%s/%s", method, name)
-            entries[f"{method}/{name}"] = render_entry(cloud, capture.camera, objects[key], settings, frames, truths,
+            entries[f"{method}/{name}"] = render_entry(recovered, capture.camera, objects[key], settings, frames, truths,
                                                        gains0, repeats, matte_truths)
     renderer = RealityRenderer(scene, base_dir, use_cache=False)
     log.info("Mitsuba's differential rendering at increasing spp, for the equal-time comparison")
@@ -221,25 +239,29 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
     log.info("the thesis's estimator: no lights sampled apart")
     thesis_estimator = {}
     for method in METHODS:
-        settings = AugmentSettings(method=method, quality=PRESETS["med"], acquisition=acquisition, light_samples=0)
-        thesis_estimator[f"{method}/med"] = render_entry(cloud, capture.camera, objects[tuple(PRESETS["med"].object_volume)],
+        settings = AugmentSettings(method=method, quality=PRESETS["med"], acquisition=acquisition, light_samples=0,
+                                   recover_lights=False)
+        thesis_estimator[f"{method}/med"] = render_entry(recovered, capture.camera, objects[tuple(PRESETS["med"].object_volume)],
                                                          settings, frames, truths, gains0, repeats)
-    log.info("the same methods from the true radiance")
+    log.info("the same methods from the true radiance, and with the clipped lights as captured")
     true_light = true_radiance_cloud(cloud, truth, capture.camera, range(scan_frames), gains0)
-    with_true_radiance = {}
-    for method in METHODS:  # the same renderers on the true radiance: what the capture costs
-        settings = AugmentSettings(method=method, quality=PRESETS["med"], acquisition=acquisition)
-        entry = render_entry(true_light, capture.camera, objects[tuple(PRESETS["med"].object_volume)], settings,
-                             frames, truths, gains0, repeats, matte_truths)
-        with_true_radiance[f"{method}/med"] = {k: entry[k] for k in ("delta_rel_rmse", "delta_rel_rmse_noise_corrected",
-                                                                    "object_rel_rmse", "delta_rel_rmse_per_seed",
-                                                                    "lambertian_world")}
+    with_true_radiance, lights_as_captured = {}, {}
+    for source, figures in ((true_light, with_true_radiance), (cloud, lights_as_captured)):
+        for method in METHODS:  # the same renderers: what the capture costs, and what the recovery gives
+            settings = AugmentSettings(method=method, quality=PRESETS["med"], acquisition=acquisition,
+                                       recover_lights=False)
+            entry = render_entry(source, capture.camera, objects[tuple(PRESETS["med"].object_volume)], settings,
+                                 frames, truths, gains0, repeats, matte_truths)
+            figures[f"{method}/med"] = {k: entry[k] for k in ("delta_rel_rmse", "delta_rel_rmse_noise_corrected",
+                                                              "object_rel_rmse", "delta_rel_rmse_per_seed",
+                                                              "lambertian_world")}
     high = PRESETS["high"]
     converging = []
     for passes in progressive:  # every evaluated frame: the errors' means, and each frame's
-        settings = AugmentSettings(method="dit", quality=high, progressive=passes, acquisition=acquisition)
+        settings = AugmentSettings(method="dit", quality=high, progressive=passes, acquisition=acquisition,
+                                   recover_lights=False)
         log.info("progressive dit/high, %d passes", passes)
-        augmenter = Augmenter(cloud, capture.camera, objects[tuple(high.object_volume)], settings)
+        augmenter = Augmenter(recovered, capture.camera, objects[tuple(high.object_volume)], settings)
         per_frame, matte, seconds = {}, [], []
         for index, frame in frames.items():
             start = time.perf_counter()
@@ -256,7 +278,9 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
             "truth_relative_noise_delta": float(np.mean([t.report()["relative_noise_delta"] for t in truths.values()])),
             "presets": {name: asdict(q) for name, q in PRESETS.items()},
             "entries": entries, "mitsuba_curve": curve, "progressive_dit_high": converging,
-            "with_true_radiance": with_true_radiance, "thesis_estimator": thesis_estimator,
+            "with_true_radiance": with_true_radiance, "lights_as_captured": lights_as_captured,
+            "light_recovery": recovery_figures(recovery, recovery_ms, cloud, true_light),
+            "thesis_estimator": thesis_estimator,
             "light_samples": AugmentSettings().light_samples}
 
 
@@ -282,11 +306,16 @@ def table(figures: dict) -> Table:
     for name, e in figures.get("thesis_estimator", {}).items():
         t.add_row(f"{name} (no lights apart)", f"{e['frame_ms']:.0f}", f"{e['hz']:.1f}", f"{e['delta_rel_rmse']:.1%}",
                   seeds(e), f"{e['delta_rel_rmse_noise_corrected']:.1%}", f"{e['object_rel_rmse']:.1%}", "", "", "", "")
-    for name, e in figures.get("with_true_radiance", {}).items():
-        t.add_row(f"{name} (true radiance)", "", "", f"{e['delta_rel_rmse']:.1%}", seeds(e),
-                  f"{e['delta_rel_rmse_noise_corrected']:.1%}", f"{e['object_rel_rmse']:.1%}", matte(e), "", "", "")
+    for group, label in (("with_true_radiance", "true radiance"), ("lights_as_captured", "lights as captured")):
+        for name, e in figures.get(group, {}).items():
+            t.add_row(f"{name} ({label})", "", "", f"{e['delta_rel_rmse']:.1%}", seeds(e),
+                      f"{e['delta_rel_rmse_noise_corrected']:.1%}", f"{e['object_rel_rmse']:.1%}", matte(e), "", "", "")
     for point in figures["progressive_dit_high"]:
         t.add_row(f"dit/high x{point['passes']} passes", f"{point['seconds'] * 1e3:.0f}", "",
                   f"{point['delta_rel_rmse']:.1%}", "", f"{point['delta_rel_rmse_noise_corrected']:.1%}",
                   f"{point['object_rel_rmse']:.1%}", matte(point), "", "", "")
+    recovery = figures.get("light_recovery")
+    if recovery and recovery["lights"]:
+        t.caption = "clipped lights' gains (true): " + ", ".join(
+            f"{light['gain']:.2f} ({light['true_gain']:.2f})" for light in recovery["lights"]) + f", {recovery['ms']:.0f} ms"
     return t

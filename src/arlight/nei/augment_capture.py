@@ -56,6 +56,7 @@ def augment_capture(reconstruction: StoredReconstruction, obj: VirtualObject, se
                    "light_samples": settings.light_samples,
                    "gbuffer": list(settings.acquisition.gbuffer), "object_voxels": list(obj.volume.shape),
                    "clipped_radiance_share": reconstruction.cloud.clipped_share(),
+                   "recovered_lights": augmenter.recovery.to_json(),
                    "mesh_open_edges": obj.volume.boundary_edges, "inside_vote_disagreement": obj.volume.disagreement,
                    "frames_not_in_capture": missing,
                    "skipped_frames": [{"index": i, "reason": r} for i, r in capture.skipped]}

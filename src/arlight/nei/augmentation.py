@@ -9,8 +9,10 @@ impostor at the object's centre; material estimation uses impostor tracing, as E
 serve it), ``dit`` (distance impostor tracing) or ``vct`` (voxel cone tracing of the scene's
 volume). Beyond the thesis, the cloud's bright lights are sampled apart with shadow rays
 (``light_samples``, :mod:`arlight.nei.light_sources`): the cones then read the environment
-without them. ``progressive`` passes re-render the object, materials and difference with new seeds
-and sub-pixel jitter and average them.
+without them; and the lights the camera saturated first get back the brightness the room's
+shading says they have (``recover_lights``, :mod:`arlight.nei.clipped_lights`).
+``progressive`` passes re-render the object, materials and difference with new seeds and
+sub-pixel jitter and average them.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from arlight.core.pointcloud_io import PointCloud
 from arlight.core.pose import transform_directions
 from arlight.core.timing import StepTimer
 from arlight.nei.acquisition import AcquisitionPipeline, AcquisitionSettings
+from arlight.nei.clipped_lights import LightRecovery, recover_clipped_lights
 from arlight.nei.compensation import FrameCompensation, apply_transform
 from arlight.nei.cone_tracing import VoxelConeTracer
 from arlight.nei.differential_background import DifferentialPlan
@@ -58,7 +61,9 @@ class AugmentSettings:
     pixel to the bright lights extracted from the cloud, for the differential background and
     for material estimation (:mod:`arlight.nei.light_sources`; 0: none, all light comes through
     the cones, as in the thesis); light_threshold: the luminance (reference space) above which a
-    sample's excess is such a light (None: the module's default)."""
+    sample's excess is such a light (None: the module's default); recover_lights: scale the
+    cloud's clipped lights by the gains :func:`arlight.nei.clipped_lights.recover_clipped_lights`
+    fits to the room's shading (False: as captured, lower bounds)."""
 
     method: Method = "dit"
     quality: Quality = PRESETS["med"]
@@ -69,6 +74,7 @@ class AugmentSettings:
     acquisition: AcquisitionSettings = field(default_factory=AcquisitionSettings)
     light_samples: int = 4
     light_threshold: float | None = None
+    recover_lights: bool = True
 
 
 @dataclass
@@ -100,6 +106,10 @@ class Augmenter:
             raise ValueError(f"unknown method {settings.method!r}: use {', '.join(METHODS)}")
         self.settings, self.obj = settings, obj
         self.timer = timer or StepTimer()
+        self.recovery = LightRecovery()
+        if settings.recover_lights:
+            with self.timer.step("recover_lights"):
+                cloud, self.recovery = recover_clipped_lights(cloud)
         self.pipeline = AcquisitionPipeline(camera, settings.acquisition, self.timer)
         self.pipeline.grid = HashGrid.from_cloud(cloud, cell_size=settings.acquisition.cell_size)
         self.pipeline.spatially_ordered = True  # the cloud stays as it is

@@ -40,6 +40,18 @@ NEIGHBOURS = 8
 """The neighbour whose distance sets the radius a light's area is counted in."""
 
 
+def sample_areas(positions: np.ndarray, chosen: np.ndarray) -> np.ndarray:
+    """The surface area (m^2) each of the samples ``chosen`` (indices into ``positions`` (N, 3))
+    stands for, from the cloud's density: pi R^2 / n, the n samples within R, twice the
+    distance to its NEIGHBOURS-th nearest. (len(chosen),); empty where the cloud has one sample."""
+    if len(chosen) == 0 or len(positions) < 2:
+        return np.zeros(0)
+    tree, at = cKDTree(positions), positions[chosen]
+    distance, _ = tree.query(at, k=min(NEIGHBOURS, len(positions) - 1) + 1)
+    radius = 2.0 * distance[:, -1]
+    return np.pi * radius**2 / tree.query_ball_point(at, radius, return_length=True)
+
+
 @dataclass
 class ExtractedLights:
     """K lights: positions, normals (unit), radiance (the excess, reference space): (K, 3)
@@ -66,12 +78,7 @@ class ExtractedLights:
         kept = np.ones(len(cloud))
         kept[bright] = threshold / lum[bright]
         dimmed = (cloud.radiance * kept[:, None]).astype(np.float32)
-        area = np.zeros(0)
-        if len(bright) and len(cloud) > 1:
-            tree, at = cKDTree(cloud.positions), cloud.positions[bright]
-            distance, _ = tree.query(at, k=min(NEIGHBOURS, len(cloud) - 1) + 1)
-            radius = 2.0 * distance[:, -1]
-            area = np.pi * radius**2 / tree.query_ball_point(at, radius, return_length=True)
+        area = sample_areas(cloud.positions, bright)
         lights = cls(cloud.positions[bright], cloud.normals[bright], cloud.radiance[bright] - dimmed[bright],
                      area.astype(np.float32), float(threshold))
         return lights, PointCloud(cloud.positions, cloud.normals, dimmed, cloud.confidence, cloud.clipped)

@@ -1,0 +1,101 @@
+"""Recovering clipped lights against Mitsuba: the radiance of the Cornell room's surfaces, path
+traced at sample points, clipped as a camera would clip it; the fitted gains must give back the
+lights' true brightness."""
+
+import numpy as np
+import pytest
+
+from arlight.core import device_arrays
+from arlight.core.backend import mitsuba
+from arlight.core.colour import luminance
+from arlight.core.pointcloud_io import PointCloud
+from arlight.nei.clipped_lights import clipped_lights, hemisphere_lattice, recover_clipped_lights
+from arlight.world.builtin_scenes import builtin_scene
+from arlight.world.renderer import RealityRenderer
+
+CLIP = 2.5
+"""The luminance the simulated camera saturates at: the ceiling light (15) clips 6x, the window (about 3) a little."""
+
+
+def cornell_radiance(density: float = 1500.0, spp: int = 32, seed: int = 1) -> tuple[PointCloud, np.ndarray]:
+    """Samples on every surface of the Cornell room (``density`` per m^2, normals into the room)
+    with their outgoing radiance, path traced by Mitsuba at ``spp``; returns the cloud as a camera
+    clipping at luminance CLIP records it (clipped samples scaled down to CLIP, marked) and the
+    true radiance (N, 3)."""
+    mi = mitsuba()
+    scene, base = builtin_scene("cornell")
+    world = RealityRenderer(scene, base, use_cache=False).mitsuba_scene("real")
+    rng = np.random.default_rng(seed)
+    positions, normals = [], []
+    for shape in world.shapes():
+        count = int(shape.surface_area()[0] * density)
+        sample = shape.sample_position(0.0, mi.Point2f(mi.Float(rng.random(count)), mi.Float(rng.random(count))))
+        p = device_arrays.host(sample.p)
+        positions.append(p)
+        normals.append(np.broadcast_to(device_arrays.host(sample.n), p.shape))
+    p, n = np.concatenate(positions), np.concatenate(normals)
+    n = n * np.where(np.einsum("ij,ij->i", n, np.array([1.5, 1.25, 1.5]) - p) < 0, -1.0, 1.0)[:, None]
+    repeat = np.repeat(np.arange(len(p)), spp)
+    sampler = mi.load_dict({"type": "independent"})
+    sampler.seed(seed, len(repeat))
+    ray = device_arrays.rays(p[repeat] + n[repeat] * 0.01, -n[repeat])
+    radiance, _, _ = mi.load_dict({"type": "path", "max_depth": 8}).sample(world, sampler, ray)
+    truth = device_arrays.host(radiance).reshape(len(p), spp, 3).mean(axis=1)
+    lum = luminance(truth)
+    clipped = lum > CLIP
+    captured = np.where(clipped[:, None], truth * (CLIP / np.maximum(lum, 1e-12))[:, None], truth)
+    cloud = PointCloud(p.astype(np.float32), n.astype(np.float32), captured.astype(np.float32),
+                       np.ones(len(p), np.float32), clipped)
+    return cloud, truth
+
+
+@pytest.fixture(scope="module")
+def cornell():
+    return cornell_radiance()
+
+
+def test_recovered_gains_give_back_the_lights_true_brightness(cornell):
+    cloud, truth = cornell
+    recovered, recovery = recover_clipped_lights(cloud)
+    assert len(recovery.lights) == 2  # the ceiling light and the window
+    for light in recovery.lights:
+        true_gain = luminance(truth[light.indices]).sum() / luminance(cloud.radiance[light.indices]).sum()
+        # measured over four sample sets: the ceiling light 4.9 to 5.3 (true 6.0), the window 1.0
+        # to 1.16 (true 1.2); as captured, the gains are 1
+        assert light.gain == pytest.approx(true_gain, rel=0.25), light.centre
+        assert np.allclose(recovered.radiance[light.indices], cloud.radiance[light.indices] * light.gain, rtol=1e-5)
+    ceiling = max(recovery.lights, key=lambda light: light.centre[1])
+    assert ceiling.gain > 4.0  # captured at a sixth of its radiance
+    others = np.setdiff1d(np.arange(len(cloud)), np.concatenate([light.indices for light in recovery.lights]))
+    assert np.array_equal(recovered.radiance[others], cloud.radiance[others])
+    assert np.array_equal(recovered.clipped, cloud.clipped)  # still lower bounds as far as the capture knows
+
+
+def test_a_cloud_the_camera_did_not_clip_comes_back_as_it_is(cornell):
+    cloud, _ = cornell
+    unclipped = PointCloud(cloud.positions, cloud.normals, cloud.radiance, cloud.confidence,
+                           np.zeros(len(cloud), bool))
+    same, recovery = recover_clipped_lights(unclipped)
+    assert same is unclipped and recovery.lights == []
+
+
+def test_clipped_samples_group_into_lights_by_distance():
+    positions = np.concatenate([np.random.default_rng(0).uniform(0, 0.2, (150, 3)),
+                                np.random.default_rng(1).uniform(0, 0.2, (120, 3)) + 2.0,
+                                np.random.default_rng(2).uniform(0, 0.2, (5, 3)) + 4.0])
+    clipped = np.ones(len(positions), bool)
+    cloud = PointCloud(positions.astype(np.float32), np.tile([0, 1, 0], (len(positions), 1)).astype(np.float32),
+                       np.ones((len(positions), 3), np.float32), np.ones(len(positions), np.float32), clipped)
+    lights = clipped_lights(cloud, link=0.1, least_samples=100)
+    assert [len(light) for light in lights] == [150, 120]  # the 5 samples are too few to be a light
+    assert set(lights[0]) == set(range(150))
+
+
+def test_hemisphere_lattice_is_cosine_distributed():
+    directions = hemisphere_lattice(4096)
+    assert np.allclose(np.linalg.norm(directions, axis=1), 1.0)
+    assert directions[:, 2].min() > 0
+    # cos(theta) / pi: E[cos theta] = 2/3, E[cos^2 theta] = 1/2, and no preferred azimuth
+    assert directions[:, 2].mean() == pytest.approx(2.0 / 3.0, abs=1e-3)
+    assert (directions[:, 2] ** 2).mean() == pytest.approx(0.5, abs=1e-3)
+    assert np.abs(directions[:, :2].mean(axis=0)).max() < 1e-2
