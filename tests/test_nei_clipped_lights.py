@@ -27,7 +27,7 @@ def cornell_radiance(density: float = 1500.0, spp: int = 32, seed: int = 1) -> t
     world = RealityRenderer(scene, base, use_cache=False).mitsuba_scene("real")
     rng = np.random.default_rng(seed)
     positions, normals = [], []
-    for shape in world.shapes():
+    for shape in sorted(world.shapes(), key=lambda shape: shape.id()):  # their order varies from run to run
         count = int(shape.surface_area()[0] * density)
         sample = shape.sample_position(0.0, mi.Point2f(mi.Float(rng.random(count)), mi.Float(rng.random(count))))
         p = device_arrays.host(sample.p)
@@ -60,8 +60,8 @@ def test_recovered_gains_give_back_the_lights_true_brightness(cornell):
     assert len(recovery.lights) == 2  # the ceiling light and the window
     for light in recovery.lights:
         true_gain = luminance(truth[light.indices]).sum() / luminance(cloud.radiance[light.indices]).sum()
-        # measured over four sample sets: the ceiling light 4.9 to 5.3 (true 6.0), the window 1.0
-        # to 1.16 (true 1.2); as captured, the gains are 1
+        # over five sample sets: the ceiling light 5.2 to 5.5 (true 6.0), the window 1.0 (true
+        # 1.2); as captured, the gains are 1
         assert light.gain == pytest.approx(true_gain, rel=0.25), light.centre
         assert np.allclose(recovered.radiance[light.indices], cloud.radiance[light.indices] * light.gain, rtol=1e-5)
     ceiling = max(recovery.lights, key=lambda light: light.centre[1])

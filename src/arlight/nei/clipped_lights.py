@@ -52,7 +52,7 @@ class RecoverySettings:
     their radiance; clearance: metres a fit point stays away from every clipped sample (near a
     light, its few samples and its directional emission are the coarsest part of the model);
     patch_radius, patch_spacing (metres) and patch_points: the patches of one surface whose
-    reflectance is made flat; directions: cones per point for E_rest; light_points: shadow rays
+    reflectance is made flat, drawn from a random pool of ``pool`` samples; directions: cones per point for E_rest; light_points: shadow rays
     per point and light; loss_scale: the Cauchy loss's scale (log reflectance); max_gain: the
     largest gain tried; volume_resolution: voxels along the room's longest side, at most
     (:func:`closed_resolution`)."""
@@ -61,8 +61,9 @@ class RecoverySettings:
     least_samples: int = 100
     clearance: float = 0.5
     patch_radius: float = 0.6
-    patch_spacing: float = 0.7
+    patch_spacing: float = 0.5
     patch_points: int = 24
+    pool: int = 100_000
     directions: int = 64
     light_points: int = 192
     loss_scale: float = 0.15
@@ -117,23 +118,23 @@ def clipped_lights(cloud: PointCloud, link: float, least_samples: int) -> list[n
 
 def fit_patches(cloud: PointCloud, avoid: np.ndarray, s: RecoverySettings,
                 rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """Patches of unclipped samples at least ``s.clearance`` from the samples ``avoid`` (indices):
-    one centre per ``s.patch_spacing`` cube, ``s.patch_points`` samples drawn within
-    ``s.patch_radius`` of it whose normals are within 25 degrees of its own (one surface).
-    Returns (sample indices, patch of each), (F,) each."""
-    far = ~cloud.clipped
-    if len(avoid):
-        distance, _ = cKDTree(cloud.positions[avoid]).query(cloud.positions, distance_upper_bound=s.clearance)
-        far &= ~np.isfinite(distance)
-    candidates = np.flatnonzero(far)
-    if len(candidates) == 0:
+    """Patches of unclipped samples at least ``s.clearance`` from the samples ``avoid`` (indices),
+    drawn from a random pool of at most ``s.pool`` of them: one centre per ``s.patch_spacing``
+    cube, ``s.patch_points`` samples within ``s.patch_radius`` of it whose normals are within
+    25 degrees of its own (one surface). Returns (sample indices, patch of each), (F,) each."""
+    unclipped = np.flatnonzero(~cloud.clipped)
+    pool = rng.choice(unclipped, min(len(unclipped), s.pool), replace=False)
+    if len(avoid) and len(pool):
+        distance, _ = cKDTree(cloud.positions[avoid]).query(cloud.positions[pool], distance_upper_bound=s.clearance)
+        pool = pool[~np.isfinite(distance)]
+    if len(pool) == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    _, first = np.unique(np.floor(cloud.positions[candidates] / s.patch_spacing).astype(np.int64), axis=0,
+    _, first = np.unique(np.floor(cloud.positions[pool] / s.patch_spacing).astype(np.int64), axis=0,
                          return_index=True)
-    tree = cKDTree(cloud.positions[candidates])
+    tree = cKDTree(cloud.positions[pool])
     members, patch = [], []
-    for centre in candidates[first]:
-        near = candidates[tree.query_ball_point(cloud.positions[centre], s.patch_radius)]
+    for centre in pool[first]:
+        near = pool[tree.query_ball_point(cloud.positions[centre], s.patch_radius)]
         near = near[cloud.normals[near] @ cloud.normals[centre] > np.cos(np.radians(25.0))]
         if len(near) >= s.patch_points:
             members.append(rng.choice(near, s.patch_points, replace=False))
