@@ -105,6 +105,8 @@ def demo(
     console.print(augmenter.timer.table(f"augmentation per frame, {method} {quality} (thesis table 7.2)"))
     steps = "\n".join(f"| {k} | {v:.1f} |" for k, v in figures["steps_ms"].items())
     stages = "\n".join(f"| {k} | {v / 1e3:.1f} |" for k, v in timer.medians_ms().items())
+    recovered = ", ".join(f"{light.gain:.2f} at {', '.join(f'{v:.1f}' for v in light.centre)} m"
+                          for light in augmenter.recovery.lights) or "none was found"
     (out / "report.md").write_text(
         f"# arlight demo\n\nBackend `{backend.variant()}`. The built-in office, simulated with a mobile RGB-D "
         f"camera (auto exposure and white balance): {scan_frames} frames scanning the room, {orbit_frames} "
@@ -117,8 +119,9 @@ def demo(
         f"Bunny changes the room ({errors['changed_pixels']} pixels), the Bunny itself "
         f"{errors['object_rel_rmse']:.0%}. The room's lights saturate the camera: "
         f"{stored.cloud.clipped_share():.0%} of the captured light is only a lower bound (`clipped` in "
-        "`points.ply`), so the point cloud underestimates the lights, the Bunny comes out too dark and the "
-        "reflectance of the surfaces they light too high (thesis section 7.6.5).\n\n"
+        "`points.ply`): the point cloud underestimates the lights, which would leave the Bunny too dark and the "
+        "reflectance of the surfaces they light too high (thesis section 7.6.5). The augmentation scaled each "
+        f"clipped light by the gain the room's shading asks for ({recovered}).\n\n"
         "Difference image |L_r+v - L_r| (white = four times the frame's mean) and estimated reflectance:\n\n"
         "![difference](difference.png) ![reflectance](reflectance.png)\n\n"
         f"## Per frame ({figures['frame_ms']:.0f} ms, {figures['hz']:.1f} Hz)\n\n| step | ms |\n|---|---|\n{steps}\n\n"
