@@ -441,28 +441,36 @@ def test_differential_shadow_of_a_sphere_matches_its_view_factor():
         assert delta[:, 0].mean() == pytest.approx(expected, rel=0.05)
 
 
-def test_extracted_lights_and_the_dimmed_room_keep_the_shadow_of_a_sphere():
-    """The white furnace split at a quarter of its radiance: the cones read a room of 1/4 and
-    the shadow rays to the lights hold the other 3/4, so each gives its share of the view
-    factor's shadow (see the test above) and together the whole."""
-    from arlight.nei.light_sources import DeviceLights, ExtractedLights, LightShadowPlan
+def split_furnace():
+    """The white furnace (radiance 1) with walls facing inwards, split at a quarter of its
+    radiance (:class:`ExtractedLights`): (lights, the room's tracer, the dimmed room's tracer)."""
+    from arlight.nei.light_sources import ExtractedLights
 
-    height, radius, offset = 0.5, 0.2, 0.01
     cloud = box_room(0.03, uniform=1.0)
     walls = np.isclose(cloud.positions, 0.0, atol=1e-6) | np.isclose(cloud.positions, ROOM, atol=1e-6)
     inward = np.where(np.isclose(cloud.positions, 0.0, atol=1e-6), 1.0, -1.0) * walls
     cloud = PointCloud(cloud.positions, inward.astype(np.float32), cloud.radiance, cloud.confidence)
     lights, dimmed = ExtractedLights.split(cloud, threshold=0.25)
-    np.testing.assert_allclose(dimmed.radiance, 0.25, rtol=1e-5)  # grey stays grey
-    assert len(lights) == len(cloud) and np.allclose(lights.radiance, 0.75, rtol=1e-5)
-    area = 2 * (ROOM[0] * ROOM[1] + ROOM[1] * ROOM[2] + ROOM[0] * ROOM[2])
-    assert lights.area.sum() == pytest.approx(area, rel=0.1)  # the density's areas cover the walls
-
     centre = np.array([2.0, 0.6, 2.5])
+
     def tracer(c):
         return ImpostorTracer(DistanceImpostor.build(HashGrid.from_cloud(c, cell_size=0.01), centre, 128))
 
-    full, hidden = tracer(cloud), tracer(dimmed)
+    return lights, tracer(cloud), tracer(dimmed), dimmed
+
+
+def test_extracted_lights_and_the_dimmed_room_keep_the_shadow_of_a_sphere():
+    """The white furnace split at a quarter of its radiance: the cones read a room of 1/4 and
+    the shadow rays to the lights hold the other 3/4, so each gives its share of the view
+    factor's shadow (see the test above) and together the whole."""
+    from arlight.nei.light_sources import DeviceLights, LightShadowPlan
+
+    height, radius, offset = 0.5, 0.2, 0.01
+    lights, full, hidden, dimmed = split_furnace()
+    np.testing.assert_allclose(dimmed.radiance, 0.25, rtol=1e-5)  # grey stays grey
+    assert len(lights) == len(dimmed) and np.allclose(lights.radiance, 0.75, rtol=1e-5)
+    area = 2 * (ROOM[0] * ROOM[1] + ROOM[1] * ROOM[2] + ROOM[0] * ROOM[2])
+    assert lights.area.sum() == pytest.approx(area, rel=0.1)  # the density's areas cover the walls
     _, obj, floor_point = black_sphere_over_floor(height, radius)
     count = 16384
     positions, normals = np.tile(floor_point, (count, 1)), np.tile([0.0, 1.0, 0.0], (count, 1))
@@ -477,6 +485,46 @@ def test_extracted_lights_and_the_dimmed_room_keep_the_shadow_of_a_sphere():
     for estimate, share in ((cones, 0.25), (rays, 0.75), (cones + rays, 1.0)):
         error = estimate.std() / np.sqrt(count)
         assert abs(estimate.mean() - share * expected) < 4 * error + 0.05 * share * abs(expected)
+
+
+@pytest.mark.parametrize("material", [ObjectMaterial("lambert", (0.6, 0.5, 0.4)),
+                                      ObjectMaterial("phong", (0.3, 0.2, 0.1), specular=0.5, exponent=40.0)])
+def test_an_object_lit_by_lights_sampled_apart_reflects_what_the_whole_furnace_gives(material):
+    """The split furnace: cones into the dimmed room (1/4) plus shadow rays to the lights (3/4)
+    shade a sphere's top as the whole furnace does, its directional albedo, with and without the
+    self-shadow march (a convex object never shadows itself)."""
+    from arlight.nei.light_sources import DeviceLights, SampledLights
+
+    lights, full, hidden, _ = split_furnace()
+    sampled = SampledLights(DeviceLights(lights), 16, hidden, full)
+    centre = np.array([2.0, 0.6, 2.5])
+    obj = VirtualObject(sphere_mesh(0.2), centre - [0, 0.2, 0], material=material)
+    pixels = 8000
+    normal = np.tile([0.0, 1.0, 0.0], (pixels, 1))
+    hits = PrimaryHits(np.ones(pixels, bool), np.tile(obj.centre + [0.0, 0.2, 0.0], (pixels, 1)), normal, normal)
+    expected = directional_albedo_at_normal_incidence(material.brdf())
+    for self_shadow in ("none", "visibility"):
+        radiance = shade_object(obj, hits, full, 16, self_shadow, seed=3, lights=sampled).mean(axis=0)
+        np.testing.assert_allclose(radiance, expected, rtol=0.05)
+
+
+def test_the_objects_bounce_with_lights_sampled_apart_is_shaded_by_its_own_body():
+    """The parallel plates of the test below in the split furnace: the lights' shadow rays from
+    the lower plate's inner face pass through the upper plate as its cones do, so the bounce
+    still keeps albedo L (1 - F), and the outer face albedo L."""
+    from arlight.nei.light_sources import DeviceLights, SampledLights
+
+    lights, full, hidden, _ = split_furnace()
+    sampled = SampledLights(DeviceLights(lights), 1, hidden, full)
+    obj, bottom, centre, view_factor = parallel_plates()
+    # one light a lane drawn by power over the whole room is a noisy estimate of a point's
+    # irradiance: about 0.6 relative standard deviation a lane
+    lanes = 1 << 18
+    inner = plate_bounce(obj, full, np.array([centre[0], bottom + 0.03, centre[2]]), np.array([0, 1.0, 0]), sampled,
+                         lanes)
+    outer = plate_bounce(obj, full, np.array([centre[0], bottom, centre[2]]), np.array([0, -1.0, 0]), sampled, lanes)
+    assert inner[0] == pytest.approx(0.5 * (1 - view_factor), rel=0.08)
+    assert outer[0] == pytest.approx(0.5, rel=0.03)
 
 
 def test_sample_cache_keeps_the_mean_of_the_plain_estimator():
@@ -527,30 +575,39 @@ def test_glossy_objects_in_a_white_furnace_reflect_their_directional_albedo(mate
     np.testing.assert_allclose(radiance, directional_albedo_at_normal_incidence(material.brdf()), rtol=0.03)
 
 
-def plate_bounce(obj: VirtualObject, impostor, point: np.ndarray, normal: np.ndarray, count: int = 8192):
+def plate_bounce(obj: VirtualObject, environment, point: np.ndarray, normal: np.ndarray, lights=None,
+                 count: int = 8192):
     """Mean radiance of the object's diffuse bounce from ``count`` lanes at one surface point, the
-    object's own volume shading it."""
+    object's own volume shading it; ``environment`` a query (or an impostor to trace)."""
     from arlight.nei.object_volume import ObjectHit
 
     mi = mitsuba()
     hit = ObjectHit(mi.Float(np.zeros(count, np.float32)), mi.Float(np.zeros(count, np.float32)),
                     device_arrays.points(np.tile(point, (count, 1))), device_arrays.vectors(np.tile(normal, (count, 1))),
                     mi.Color3f(0.5, 0.5, 0.5))
-    return device_arrays.host(hit.bounce(ImpostorTracer(impostor), obj.volume.voxel, 3, obj.volume)).mean(axis=0)
+    if isinstance(environment, DistanceImpostor):
+        environment = ImpostorTracer(environment)
+    return device_arrays.host(hit.bounce(environment, obj.volume.voxel, 3, obj.volume, lights)).mean(axis=0)
 
 
-def test_the_objects_bounce_is_shaded_by_its_own_body():
-    """Two parallel square plates (half side b) a gap g = b apart in a white furnace: the lower
-    plate's inner face sees its partner over the view factor F = (4 / pi) A / sqrt(1 + A^2)
-    atan(A / sqrt(1 + A^2)), A = b / g = 1; its bounce keeps albedo L (1 - F). Its outer face sees
-    only the room: albedo L (no self-shadowing acne)."""
-    _, impostor, centre = furnace(1.0)
+def parallel_plates():
+    """Two parallel square plates (half side b) a gap g = b apart, centred in the furnace room:
+    (the object, the lower plate's bottom y, the room's centre, the view factor F =
+    (4 / pi) A / sqrt(1 + A^2) atan(A / sqrt(1 + A^2)) between them, A = b / g = 1)."""
+    centre = np.array([2.0, 0.6, 2.5])
     plates = trimesh.util.concatenate([trimesh.creation.box((0.4, 0.03, 0.4)),
                                        trimesh.creation.box((0.4, 0.03, 0.4)).apply_translation((0, 0.23, 0))])
     obj = VirtualObject(TriangleMesh.from_trimesh(plates), centre - [0, 0.2, 0], volume_resolution=(64, 64, 64),
                         material=ObjectMaterial("lambert", (0.5, 0.5, 0.5)))
-    bottom = centre[1] - 0.2
-    view_factor = 4 / np.pi / np.sqrt(2) * np.arctan(1 / np.sqrt(2))
+    return obj, centre[1] - 0.2, centre, 4 / np.pi / np.sqrt(2) * np.arctan(1 / np.sqrt(2))
+
+
+def test_the_objects_bounce_is_shaded_by_its_own_body():
+    """Parallel plates in a white furnace (:func:`parallel_plates`): the lower plate's inner face
+    sees its partner over the view factor F; its bounce keeps albedo L (1 - F). Its outer face
+    sees only the room: albedo L (no self-shadowing acne)."""
+    _, impostor, _ = furnace(1.0)
+    obj, bottom, centre, view_factor = parallel_plates()
     inner = plate_bounce(obj, impostor, np.array([centre[0], bottom + 0.03, centre[2]]), np.array([0, 1.0, 0]))
     outer = plate_bounce(obj, impostor, np.array([centre[0], bottom, centre[2]]), np.array([0, -1.0, 0]))
     assert inner[0] == pytest.approx(0.5 * (1 - view_factor), rel=0.08)

@@ -39,7 +39,7 @@ from arlight.nei.distance_impostor import DistanceImpostor
 from arlight.nei.environment_map import EnvironmentMapQuery
 from arlight.nei.hash_grid import HashGrid
 from arlight.nei.impostor_tracing import ImpostorTracer
-from arlight.nei.light_sources import DeviceLights, ExtractedLights, LightShadowPlan, light_irradiance
+from arlight.nei.light_sources import DeviceLights, ExtractedLights, LightShadowPlan, SampledLights, light_irradiance
 from arlight.nei.material_estimation import estimate_reflectance
 from arlight.nei.object_shading import shade_object
 from arlight.nei.quality import PRESETS, Quality
@@ -118,6 +118,7 @@ class Augmenter:
         with self.timer.step("build_representation"):
             self.environment, self.material_environment = self._representation(self.pipeline.grid, cloud)
             self.lights, self.hidden_environment, self.visibility = None, self.environment, None
+            self.object_lights = None
             if settings.light_samples > 0:
                 lights, dimmed = ExtractedLights.split(cloud, settings.light_threshold)
                 self.lights = DeviceLights(lights)
@@ -127,6 +128,8 @@ class Augmenter:
                 # shadow ray (EM's distances are the centre's; VCT's rays stop in their own surface)
                 self.visibility = self.material_environment if settings.method != "vct" else ImpostorTracer(
                     DistanceImpostor.build(self.pipeline.grid, obj.centre, settings.impostor_resolution))
+                self.object_lights = SampledLights(self.lights, settings.light_samples, self.hidden_environment,
+                                                   self.visibility)
         self._rays = self.gcamera.unproject(pixel_grid(self.gcamera.width, self.gcamera.height))
 
     def _representation(self, grid: HashGrid, cloud: PointCloud):
@@ -175,7 +178,7 @@ class Augmenter:
                 hits = self.obj.primary(self.gcamera, pose, gbuffer.depth, jitter)
                 mask = hits.mask.ravel()
                 rows.add(object_sum, mask, shade_object(self.obj, hits, self.environment, q.object_samples,
-                                                        q.self_shadow, base))
+                                                        q.self_shadow, base, self.object_lights))
                 coverage_sum += mask
             background = np.flatnonzero(~mask & (depth > 0))
             with t.step("differential_background"):
@@ -195,7 +198,8 @@ class Augmenter:
                                                              self.material_environment, q.material_samples,
                                                              base + 2, s.offset, direct))
             with t.step("differential_background"):
-                change = plan.trace(rho, self.obj.volume, self.environment, base + 3, self.hidden_environment)
+                change = plan.trace(rho, self.obj.volume, self.environment, base + 3, self.hidden_environment,
+                                    self.object_lights)
                 if shadow_rays is not None:
                     change += shadow_rays.trace(rho, self.lights, self.obj.volume, self.visibility)
                 rows.add(delta_sum, background, change)

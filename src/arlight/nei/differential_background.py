@@ -85,11 +85,13 @@ class DifferentialPlan:
         return self.hits > 0
 
     def trace(self, reflectance: np.ndarray, volume: ObjectVolume, environment: EnvironmentQuery,
-              seed: int = 0, hidden: EnvironmentQuery | None = None) -> np.ndarray:
+              seed: int = 0, hidden: EnvironmentQuery | None = None, lights=None) -> np.ndarray:
         """Delta L ``(P, 3)`` (reference space) given the reflectance ``(P, 3)`` of the points
         (only rows of :attr:`affected` points are read). hidden: the environment whose radiance
         the object hides (default ``environment``, which also lights the object's bounce); the
-        same scene without the lights that :mod:`arlight.nei.light_sources` samples apart."""
+        same scene without the lights that :mod:`arlight.nei.light_sources` samples apart.
+        lights: those lights (:class:`arlight.nei.light_sources.SampledLights`), sampled apart
+        for the object's bounce too (:meth:`ObjectHit.bounce`)."""
         import drjit as dr
 
         mi = mitsuba()
@@ -118,7 +120,7 @@ class DifferentialPlan:
             real = hidden.query(o, w, cone)
             hit = volume.march(o, w, ray, t_limit=real.distance)
             visible, behind = 1.0, real.radiance
-        change = (1.0 - hit.transmittance) * visible * (hit.bounce(environment, volume.voxel, seed, volume) - behind)
+        change = (1.0 - hit.transmittance) * visible * (hit.bounce(environment, volume.voxel, seed, volume, lights) - behind)
         sums = sum_per_point(owner, device_arrays.host(change), count)
         weight = np.where(traced > 0, self.hits / np.maximum(traced, 1), 0.0)
         return reflectance * sums * (weight / self.samples)[:, None]

@@ -127,6 +127,37 @@ class DeviceLights:
         return dr.select(seen, geometry, 0.0) * dr.gather(mi.Vector3f, self.weight, j)
 
 
+@dataclass
+class SampledLights:
+    """Lights sampled apart for the virtual object: ``lights``, drawn ``samples`` times a pixel
+    of it; ``unlit``, the environment without them (what its cones read); ``visibility`` (DIT or
+    VCT: its distance along a ray) finds the real surfaces that hide a light."""
+
+    lights: DeviceLights
+    samples: int
+    unlit: object
+    visibility: object
+
+    def arriving(self, origins, normals, seed: int, occluder=None, start: float = 0.0):
+        """One light drawn by power per lane at surface points (``origins``, unit ``normals``,
+        mi types): (its unit direction mi.Vector3f; the irradiance it brings, radiance x area /
+        probability x cos x cos' / d^2, mi.Vector3f, 0 behind the surface or where a real surface
+        hides it, times its transmittance through ``occluder``, an ObjectVolume marched from
+        ``start`` metres)."""
+        import drjit as dr
+
+        mi = mitsuba()
+        lanes = dr.width(origins)
+        j = self.lights.distribution.sample(lane_rng(lanes, seed).next_float32())
+        w, distance = self.lights.towards(origins, j)
+        received = self.lights.received(origins, normals, j, w, distance, self.visibility)
+        received = dr.select(dr.dot(normals, w) > 0, received, 0.0)
+        if occluder is not None:
+            received = received * occluder.march(origins, w, dr.zeros(mi.Float, lanes), t_limit=distance,
+                                                 start=start).transmittance
+        return w, received
+
+
 def light_irradiance(positions: np.ndarray, normals: np.ndarray, lights: DeviceLights, visibility, samples: int,
                      seed: int = 0, offset: float = 0.01) -> np.ndarray:
     """What the lights add to the mean radiance material estimation divides by, E / pi ``(P, 3)``

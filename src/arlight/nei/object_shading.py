@@ -3,6 +3,13 @@ object's pixels by BRDF importance sampling, every sample a cone (solid angle 1 
 the environment. With self-shadows, each cone also marches the object's own volume; what it
 blocks is dark (``visibility``) or, with a secondary bounce (``bounce``), lit by one diffuse
 bounce of the environment off the object where the cone met it.
+
+Beyond the thesis, the bright lights :mod:`arlight.nei.light_sources` takes out of the cloud can
+be sampled apart here too (:class:`SampledLights`): the cones then read the environment without
+them, and shadow rays to lights drawn by power, through the object's own volume and past the real
+surfaces, add the rest, as the differential background does. VCT's wide cones had blurred the
+lights into the ceiling and walls around them: its Bunny came out 0.73 to 0.82 as bright as the
+truth's on the office, DIT's 0.77 to 0.85.
 """
 
 from __future__ import annotations
@@ -13,14 +20,18 @@ import numpy as np
 
 from arlight.core import device_arrays, sampling
 from arlight.nei.environment_query import EnvironmentQuery, cone_solid_angle
+from arlight.nei.light_sources import SampledLights
 from arlight.nei.virtual_object import PrimaryHits, VirtualObject
 
 SelfShadow = Literal["none", "visibility", "bounce"]
 
 
 def shade_object(obj: VirtualObject, hits: PrimaryHits, environment: EnvironmentQuery, samples: int,
-                 self_shadow: SelfShadow = "visibility", seed: int = 0) -> np.ndarray:
-    """Outgoing radiance ``(M, 3)`` towards the camera of the M object pixels in ``hits``."""
+                 self_shadow: SelfShadow = "visibility", seed: int = 0,
+                 lights: SampledLights | None = None) -> np.ndarray:
+    """Outgoing radiance ``(M, 3)`` towards the camera of the M object pixels in ``hits``; with
+    ``lights``, the cones read ``lights.unlit`` and the lights come by shadow rays
+    (:func:`light_reflected`); a secondary bounce still sees the whole ``environment``."""
     count = len(hits.position)
     if count == 0:
         return np.zeros((0, 3))
@@ -40,10 +51,36 @@ def shade_object(obj: VirtualObject, hits: PrimaryHits, environment: Environment
     origins = device_arrays.points(np.repeat(hits.position, samples, axis=0) + normal * voxel)
     w = device_arrays.vectors(directions / np.linalg.norm(directions, axis=1, keepdims=True))
     cone = cone_solid_angle(device_arrays.floats(np.where(usable, pdf, 1.0)), samples)
-    incoming = environment.query(origins, w, cone).radiance
+    incoming = (environment if lights is None else lights.unlit).query(origins, w, cone).radiance
     if self_shadow != "none":
         blocked = obj.volume.march(origins, w, cone, start=voxel)
         incoming = incoming * blocked.transmittance
         if self_shadow == "bounce":
             incoming = incoming + (1.0 - blocked.transmittance) * blocked.bounce(environment, voxel, seed + 1)
-    return device_arrays.block_means(incoming * device_arrays.vectors(weight), samples)
+    radiance = device_arrays.block_means(incoming * device_arrays.vectors(weight), samples)
+    if lights is not None and lights.lights.count and lights.samples > 0:
+        radiance = radiance + light_reflected(obj, hits, lights, self_shadow != "none", seed + 2)
+    return radiance
+
+
+def light_reflected(obj: VirtualObject, hits: PrimaryHits, lights: SampledLights, self_shadow: bool,
+                    seed: int) -> np.ndarray:
+    """What the lights sampled apart add to the outgoing radiance ``(M, 3)`` of the M object
+    pixels in ``hits``: per pixel, the mean over ``lights.samples`` lights drawn by power of
+    BRDF x cos x radiance x area / probability x cos' / d^2, where the ray to the light leaves the
+    object (with ``self_shadow``; its transmittance through the volume) and no real surface hides
+    the light."""
+    count, k = len(hits.position), lights.samples
+    normal = np.repeat(hits.normal, k, axis=0)
+    voxel = obj.volume.voxel
+    n = device_arrays.vectors(normal)
+    origins = device_arrays.points(np.repeat(hits.position, k, axis=0) + normal * voxel)
+    w, received = lights.arriving(origins, n, seed, obj.volume if self_shadow else None, voxel)
+    wi_world, view = device_arrays.host(w), np.repeat(hits.to_camera, k, axis=0)
+    tangent, bitangent = sampling.orthonormal_basis(normal)
+    wi, wo = (np.stack([np.sum(v * tangent, 1), np.sum(v * bitangent, 1), np.sum(v * normal, 1)], axis=1)
+              for v in (wi_world, view))
+    wo[:, 2] = np.maximum(wo[:, 2], 1e-4)
+    brdf = np.where((wi[:, 2] > 0)[:, None], obj.material.brdf().eval(np.where(wi[:, 2:3] > 0, wi, [0.0, 0.0, 1.0]), wo),
+                    0.0)
+    return (device_arrays.host(received) * brdf).reshape(count, k, 3).mean(axis=1)

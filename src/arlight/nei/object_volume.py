@@ -13,6 +13,7 @@ the fraction of voxels whose votes disagree is reported as :attr:`ObjectVolume.d
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import trimesh
@@ -24,6 +25,9 @@ from arlight.core.mesh import TriangleMesh
 from arlight.nei.environment_query import cone_diameter, cone_solid_angle
 from arlight.nei.surface_sampling import cosine_directions, lane_rng
 from arlight.nei.voxel_pyramid import VoxelPyramid
+
+if TYPE_CHECKING:  # light_sources imports this module by way of differential_background
+    from arlight.nei.light_sources import SampledLights
 
 SKIP_BLOCK = 4  # level-0 voxels: the blocks a ray's march steps over where nothing is
 
@@ -72,7 +76,8 @@ class ObjectHit:
     normal: object
     albedo: object
 
-    def bounce(self, environment, offset: float, seed: int, occluder: "ObjectVolume | None" = None):
+    def bounce(self, environment, offset: float, seed: int, occluder: "ObjectVolume | None" = None,
+               lights: "SampledLights | None" = None):
         """The radiance (mi.Color3f) the object sends back along each lane, taken as diffuse
         (thesis section 7.4.4): its albedo times the environment seen by one cosine-distributed
         cone from ``offset`` metres off the surface it touched; with ``occluder`` (the object's
@@ -80,16 +85,21 @@ class ObjectHit:
         (its underside does not see the room through its own body). A ray, because a cone as
         wide as this one reads coarse levels that average thin parts of the object away: two
         parallel plates hid 14 % of each other's hemisphere that way instead of their view factor
-        of 55 % (tests/test_nei_rendering.py); one random ray per lane is unbiased."""
+        of 55 % (tests/test_nei_rendering.py); one random ray per lane is unbiased. With
+        ``lights`` (:class:`arlight.nei.light_sources.SampledLights`) the ray reads the
+        environment without them, and one light drawn by power adds its irradiance."""
         mi = mitsuba()
         import drjit as dr
 
         directions, pdf = cosine_directions(self.normal, lane_rng(dr.width(self.normal), seed))
         origins, cone = self.position + self.normal * offset, cone_solid_angle(pdf, 1)
-        incoming = environment.query(origins, directions, cone).radiance
+        incoming = (environment if lights is None else lights.unlit).query(origins, directions, cone).radiance
         if occluder is not None:
             ray = dr.zeros(mi.Float, dr.width(directions))
             incoming = incoming * occluder.march(origins, directions, ray, start=offset).transmittance
+        if lights is not None and lights.lights.count:
+            _, arriving = lights.arriving(origins, self.normal, seed + 1, occluder, offset)
+            incoming = incoming + arriving / dr.pi
         return mi.Color3f(self.albedo * incoming)
 
 
