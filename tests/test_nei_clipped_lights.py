@@ -9,7 +9,13 @@ from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
 from arlight.core.colour import luminance
 from arlight.core.pointcloud_io import PointCloud
-from arlight.nei.clipped_lights import clipped_lights, hemisphere_lattice, recover_clipped_lights
+from arlight.nei.clipped_lights import (
+    RecoverySettings,
+    clipped_lights,
+    fit_gains,
+    hemisphere_lattice,
+    recover_clipped_lights,
+)
 from arlight.world.builtin_scenes import builtin_scene
 from arlight.world.renderer import RealityRenderer
 
@@ -99,3 +105,18 @@ def test_hemisphere_lattice_is_cosine_distributed():
     assert directions[:, 2].mean() == pytest.approx(2.0 / 3.0, abs=1e-3)
     assert (directions[:, 2] ** 2).mean() == pytest.approx(0.5, abs=1e-3)
     assert np.abs(directions[:, :2].mean(axis=0)).max() < 1e-2
+
+
+def test_gains_come_back_from_shading_and_a_light_the_shading_ignores_keeps_1():
+    """Synthetic shading with a known truth: 300 patches of 24 points, each patch its own albedo
+    with 10 % texture, lit by the rest of the room and by light 0 at 3x its captured radiance;
+    light 1 reaches the points at a thousandth of that, so nothing can tell its gain."""
+    rng = np.random.default_rng(4)
+    patch = np.repeat(np.arange(300), 24)
+    rest = rng.uniform(0.2, 1.0, len(patch))
+    lights = np.stack([rng.uniform(0.0, 1.0, len(patch)) ** 2, rng.uniform(0.0, 1e-3, len(patch))], axis=1)
+    albedo = rng.uniform(0.2, 0.8, 300)[patch] * rng.lognormal(0.0, 0.1, len(patch))
+    observed = albedo * (rest + lights @ np.array([3.0, 5.0]))
+    gains = fit_gains(observed, rest, lights, patch, RecoverySettings())
+    assert gains[0] == pytest.approx(3.0, rel=0.1)
+    assert gains[1] == 1.0

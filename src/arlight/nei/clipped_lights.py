@@ -52,9 +52,10 @@ class RecoverySettings:
     their radiance; clearance: metres a fit point stays away from every clipped sample (near a
     light, its few samples and its directional emission are the coarsest part of the model);
     patch_radius, patch_spacing (metres) and patch_points: the patches of one surface whose
-    reflectance is made flat, drawn from a random pool of ``pool`` samples; directions: cones per point for E_rest; light_points: shadow rays
-    per point and light; loss_scale: the Cauchy loss's scale (log reflectance); max_gain: the
-    largest gain tried; volume_resolution: voxels along the room's longest side, at most
+    reflectance is made flat, drawn from a random pool of ``pool`` samples; directions: cones
+    per point for E_rest; light_points: shadow rays per point and light; loss_scale: the Cauchy loss's scale (log reflectance); significance:
+    the share of the loss a light's gain must explain to be kept (:func:`fit_gains`); max_gain:
+    the largest gain tried; volume_resolution: voxels along the room's longest side, at most
     (:func:`closed_resolution`)."""
 
     link: float = 0.05
@@ -67,6 +68,7 @@ class RecoverySettings:
     directions: int = 64
     light_points: int = 192
     loss_scale: float = 0.15
+    significance: float = 0.01
     max_gain: float = 50.0
     volume_resolution: int = 256
 
@@ -205,18 +207,45 @@ def fit_gains(observed: np.ndarray, rest: np.ndarray, lights: np.ndarray, patch:
               s: RecoverySettings) -> np.ndarray:
     """The gains (K,) in [1, s.max_gain] that make log(observed / (rest + lights @ gains)) flattest
     within each patch (Cauchy loss of the deviations from the patch means): observed and rest
-    (F,) luminances, lights (F, K), patch (F,) ints."""
+    (F,) luminances, lights (F, K), patch (F,) ints. A light whose gain going back to 1 would cost
+    less than ``s.significance`` of the loss at gains 1 keeps 1, and the others are fitted again:
+    the shading barely depends on it, so its gain would be whatever the noise asks for (on a real
+    7-Scenes kitchen, 19 clusters of saturated samples, white cabinets among them, and three went
+    to the bound of 50 for less than 0.2 %; the office's window and ceiling panel cost 3.0 and
+    4.9 %, the Cornell room's light 15 %)."""
     count = np.bincount(patch).astype(np.float64)
+    free = np.ones(lights.shape[1], bool)
 
     def loss(log_gains: np.ndarray) -> float:
         residual = np.log(observed) - np.log(np.maximum(rest + lights @ np.exp(log_gains), 1e-9))
         deviation = residual - (np.bincount(patch, residual) / count)[patch]
         return float(np.sum(np.log1p((deviation / s.loss_scale) ** 2)))
 
-    bounds = [(0.0, np.log(s.max_gain))] * lights.shape[1]
-    starts = [np.full(lights.shape[1], np.log(g)) for g in (1.0, 2.0, 4.0, 8.0)]
-    best = min((optimize.minimize(loss, x, method="L-BFGS-B", bounds=bounds) for x in starts), key=lambda r: r.fun)
-    return np.exp(best.x)
+    at_one = loss(np.zeros(lights.shape[1]))
+    log_gains = np.zeros(lights.shape[1])
+    while free.any():
+        def partial(x: np.ndarray) -> float:
+            full = np.zeros(lights.shape[1])
+            full[free] = x
+            return loss(full)
+
+        bounds = [(0.0, np.log(s.max_gain))] * int(free.sum())
+        starts = [np.full(int(free.sum()), np.log(g)) for g in (1.0, 2.0, 4.0, 8.0)]
+        best = min((optimize.minimize(partial, x, method="L-BFGS-B", bounds=bounds) for x in starts),
+                   key=lambda r: r.fun)
+        log_gains = np.zeros(lights.shape[1])
+        log_gains[free] = best.x
+        weak = []
+        for k in np.flatnonzero(free):
+            back = log_gains.copy()
+            back[k] = 0.0
+            if loss(back) - best.fun < s.significance * at_one:
+                weak.append(k)
+        if not weak:
+            break
+        free[weak] = False
+    log_gains[~free] = 0.0
+    return np.exp(log_gains)
 
 
 def closed_resolution(cloud: PointCloud, s: RecoverySettings, rng: np.random.Generator) -> int:
