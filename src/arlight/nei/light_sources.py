@@ -113,6 +113,17 @@ class DeviceLights:
         distance = dr.norm(to_light)
         return to_light / distance, distance
 
+    def drawn(self, origins, normals, u, visibility):
+        """A light drawn by power with the uniform numbers ``u`` (mi.Float) for surface points
+        (``origins``, unit ``normals``): (unit direction and distance to it; what it sends there,
+        :meth:`received`, 0 where it lies behind the surface)."""
+        import drjit as dr
+
+        j = self.distribution.sample(u)
+        w, distance = self.towards(origins, j)
+        received = self.received(origins, normals, j, w, distance, visibility)
+        return w, distance, dr.select(dr.dot(normals, w) > 0, received, 0.0)
+
     def received(self, origins, normals, j, w, distance, visibility):
         """What light ``j`` sends to surface points (``origins``, unit ``normals``) along ``w``
         over ``distance`` when nothing blocks it, weighted for its probability: radiance x area /
@@ -148,10 +159,8 @@ class SampledLights:
 
         mi = mitsuba()
         lanes = dr.width(origins)
-        j = self.lights.distribution.sample(lane_rng(lanes, seed).next_float32())
-        w, distance = self.lights.towards(origins, j)
-        received = self.lights.received(origins, normals, j, w, distance, self.visibility)
-        received = dr.select(dr.dot(normals, w) > 0, received, 0.0)
+        w, distance, received = self.lights.drawn(origins, normals, lane_rng(lanes, seed).next_float32(),
+                                                  self.visibility)
         if occluder is not None:
             received = received * occluder.march(origins, w, dr.zeros(mi.Float, lanes), t_limit=distance,
                                                  start=start).transmittance
@@ -174,10 +183,8 @@ def light_irradiance(positions: np.ndarray, normals: np.ndarray, lights: DeviceL
     origins = device_arrays.points(positions) + n * offset
 
     def body(k, total, rng):
-        j = lights.distribution.sample(rng.next_float32())
-        w, distance = lights.towards(origins, j)
-        received = lights.received(origins, n, j, w, distance, visibility)
-        return k + 1, total + dr.select(dr.dot(n, w) > 0, received, 0.0), rng
+        _, _, received = lights.drawn(origins, n, rng.next_float32(), visibility)
+        return k + 1, total + received, rng
 
     _, total, _ = dr.while_loop((mi.UInt32(0), dr.zeros(mi.Vector3f, count), lane_rng(count, seed)),
                                 lambda k, total, rng: k < samples, body, labels=("k", "total", "rng"),
