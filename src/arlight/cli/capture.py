@@ -42,5 +42,6 @@ def capture(
                   f"{cap.skipped_summary()}")
     note = cloud.clipping_note()
     if note:
-        console.print(f"[yellow]note:[/yellow] {note}")
+        console.print(f"[yellow]note:[/yellow] {note} (`arlight augment` scales the lights among them by gains "
+                      "fitted to the room's shading; --keep-clipped-lights keeps them as captured)")
     console.print(f"wrote {out / 'points.ply'}, {out / 'compensation.json'}, {out / 'timing.json'}")
