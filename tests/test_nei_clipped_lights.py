@@ -14,6 +14,7 @@ from arlight.nei.clipped_lights import (
     clipped_lights,
     fit_gains,
     hemisphere_lattice,
+    light_patches,
     recover_clipped_lights,
 )
 from arlight.world.builtin_scenes import builtin_scene
@@ -66,7 +67,7 @@ def test_recovered_gains_give_back_the_lights_true_brightness(cornell):
     assert len(recovery.lights) == 2  # the ceiling light and the window
     for light in recovery.lights:
         true_gain = luminance(truth[light.indices]).sum() / luminance(cloud.radiance[light.indices]).sum()
-        # over five sample sets: the ceiling light 5.2 to 5.5 (true 6.0), the window 1.0 (true
+        # over five sample sets: the ceiling light 5.2 to 5.6 (true 6.0), the window 1.0 (true
         # 1.2); as captured, the gains are 1
         assert light.gain == pytest.approx(true_gain, rel=0.25), light.centre
         assert np.allclose(recovered.radiance[light.indices], cloud.radiance[light.indices] * light.gain, rtol=1e-5)
@@ -120,3 +121,21 @@ def test_gains_come_back_from_shading_and_a_light_the_shading_ignores_keeps_1():
     gains = fit_gains(observed, rest, lights, patch, RecoverySettings())
     assert gains[0] == pytest.approx(3.0, rel=0.1)
     assert gains[1] == 1.0
+
+
+def test_light_patches_keep_the_lights_power_and_where_it_is():
+    """A 1 x 0.5 m ceiling light of 5000 samples, brighter at one end: merged into about 50
+    patches, the summed radiance x area is the samples' own, and the power's centre stays put."""
+    rng = np.random.default_rng(2)
+    positions = np.column_stack([rng.uniform(0, 1, 5000), np.full(5000, 2.5), rng.uniform(0, 0.5, 5000)])
+    radiance = np.repeat((1.0 + 4.0 * positions[:, :1]), 3, axis=1)
+    cloud = PointCloud(positions.astype(np.float32), np.tile([0, -1, 0], (5000, 1)).astype(np.float32),
+                       radiance.astype(np.float32), np.ones(5000, np.float32), np.ones(5000, bool))
+    area = np.full(5000, 0.5 / 5000)
+    where, normal, power = light_patches(cloud, np.arange(5000), area, 50)
+    assert 30 <= len(where) <= 120
+    np.testing.assert_allclose(power.sum(axis=0), (radiance * area[:, None]).sum(axis=0), rtol=1e-6)
+    np.testing.assert_allclose(normal, np.tile([0, -1, 0], (len(normal), 1)), atol=1e-6)
+    centre = (where * power[:, :1]).sum(axis=0) / power[:, 0].sum()
+    expected = (positions * (radiance[:, :1] * area[:, None])).sum(axis=0) / (radiance[:, 0] * area).sum()
+    np.testing.assert_allclose(centre, expected, atol=2e-3)

@@ -14,14 +14,15 @@ a metre wide, log rho(x) = log L(x) - log E(x; g) should be constant, up to the 
 The patches' deviations from their means enter a Cauchy loss (scale 0.15 in log reflectance), so
 albedo edges and the few points a model error misreads count little. E_rest comes from voxel
 cone tracing with the same 64 directions at every point (neighbours share their sampling
-error, which then cancels within a patch) and E_k from shadow rays to 192 of the light's
-samples, aimed two voxels off the light's surface (aimed at the surface itself, the voxel march
-stopped in the light's own voxels short of it: 8 to 12 % of the rays to the office's lights came
-out blocked that a ray cast in the true scene found open; aimed off it, 0.5 to 1.3 %).
+error, which then cancels within a patch) and E_k from shadow rays to the light merged into
+about 96 patches (:func:`light_patches`), aimed two voxels off the light's surface (aimed at
+the surface itself, the voxel march stopped in the light's own voxels short of it: 8 to 12 % of
+the rays to the office's lights came out blocked that a ray cast in the true scene found open;
+aimed off it, 0.5 to 1.3 %).
 
-On the office (``med``, two seeds, experiment script): window gain 2.6, ceiling panel 3.6
-(true power over captured: 3.1 and 4.0); DIT's difference-image error 48.3 -> 36.2 %, the
-object's 46.5 -> 30.8 % (the true gains: 38.7 and 29.4 %; :mod:`arlight.eval.bench_nei_render`).
+On the office (``arlight bench nei-render``): window gain 2.15, ceiling panel 4.27 (true power
+over captured: 3.14 and 4.02); DIT's difference-image error 47.1 -> 33.1 %, the object's 43.8 ->
+24.1 % (:mod:`arlight.eval.bench_nei_render`, docs/rendering.md).
 """
 
 from __future__ import annotations
@@ -66,7 +67,7 @@ class RecoverySettings:
     patch_points: int = 24
     pool: int = 100_000
     directions: int = 64
-    light_points: int = 192
+    light_points: int = 96
     loss_scale: float = 0.15
     significance: float = 0.01
     max_gain: float = 50.0
@@ -203,6 +204,25 @@ def light_irradiance(tracer: VoxelConeTracer, positions: np.ndarray, normals: np
     return total
 
 
+def light_patches(cloud: PointCloud, samples: np.ndarray, area: np.ndarray,
+                  count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A light's samples (indices into ``cloud``, their ``area`` in m^2) merged into about
+    ``count`` patches on a grid of cubes as wide as sqrt(total area / count): each patch at its
+    samples' mean position and normal, with their summed radiance x area, so the patches carry
+    the light's power and its pattern. Returns positions, unit normals and radiance x area, (M,
+    3) each. (192 samples drawn at random gave the office's window a gain of 2.0 to 2.4 from draw
+    to draw.)"""
+    side = np.sqrt(max(float(area.sum()), 1e-12) / count)
+    _, cell = np.unique(np.floor(cloud.positions[samples] / side).astype(np.int64), axis=0, return_inverse=True)
+    cell = cell.ravel()
+    weight = np.bincount(cell).astype(np.float64)[:, None]
+    position = np.stack([np.bincount(cell, cloud.positions[samples, a]) for a in range(3)], axis=1) / weight
+    normal = np.stack([np.bincount(cell, cloud.normals[samples, a]) for a in range(3)], axis=1)
+    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
+    power = np.stack([np.bincount(cell, cloud.radiance[samples, c] * area) for c in range(3)], axis=1)
+    return position, normal, power
+
+
 def fit_gains(observed: np.ndarray, rest: np.ndarray, lights: np.ndarray, patch: np.ndarray,
               s: RecoverySettings) -> np.ndarray:
     """The gains (K,) in [1, s.max_gain] that make log(observed / (rest + lights @ gains)) flattest
@@ -287,10 +307,8 @@ def recover_clipped_lights(cloud: PointCloud, settings: RecoverySettings = Recov
     for samples in lights:
         share = area[start:start + len(samples)]
         start += len(samples)
-        pick = rng.choice(len(samples), min(s.light_points, len(samples)), replace=False)
-        power = cloud.radiance[samples[pick]].astype(np.float64) * (share.sum() / len(pick))
-        per_light.append(luminance(light_irradiance(tracer, at, facing, cloud.positions[samples[pick]].astype(np.float64),
-                                                    cloud.normals[samples[pick]].astype(np.float64), power)))
+        per_light.append(luminance(light_irradiance(tracer, at, facing,
+                                                    *light_patches(cloud, samples, share, s.light_points))))
     gains = fit_gains(observed, rest, np.stack(per_light, axis=1), patch, s)
     radiance = cloud.radiance.copy()
     for samples, gain in zip(lights, gains):
