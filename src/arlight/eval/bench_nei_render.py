@@ -103,26 +103,32 @@ def recovery_figures(recovery: LightRecovery, ms: float, cloud: PointCloud, true
     return {"ms": ms, "fit_points": recovery.fit_points, "patches": recovery.patches, "lights": lights}
 
 
-def mitsuba_equal_time(renderer: RealityRenderer, camera, poses: dict, truths: dict) -> list[dict]:
+def mitsuba_equal_time(renderer: RealityRenderer, camera, poses: dict, truths: dict, repeats: int = 3) -> list[dict]:
     """Mitsuba's differential rendering (:meth:`RealityRenderer.difference`, no G-buffers) at
-    increasing spp: wall time (median over the frames, after one untimed render at each spp:
-    the first render of a new sample count compiles another kernel, 0.7 s on 2 cores, which had
-    made the two-frame median of 1 spp 515 ms instead of 200) and the difference image's
-    errors, as for our entries."""
+    increasing spp: wall time (median over the frames and seeds, after one untimed render at
+    each spp: the first render of a new sample count compiles another kernel, 0.7 s on 2 cores,
+    which had made the two-frame median of 1 spp 515 ms instead of 200) and the difference
+    image's errors, as for our entries: means over the frames and ``repeats`` seeds (one seed's
+    figure at 4 spp moved from 31.6 to 41.1 % between two runs with the same seeds: Mitsuba's
+    loader gives the scene's shapes in another order from run to run, see
+    tests/test_nei_clipped_lights.py)."""
     first = next(iter(truths))
     curve = []
     for spp in MITSUBA_SPP:
         renderer.difference(camera, poses[first], RenderSettings(spp=spp, seed=999))
         times, raw, corrected = [], [], []
-        for index, frame_truth in truths.items():
-            start = time.perf_counter()
-            delta, _ = renderer.difference(camera, poses[index], RenderSettings(spp=spp, seed=1000 + spp))
-            times.append(time.perf_counter() - start)
-            errors = difference_errors(delta, frame_truth)
-            raw.append(errors["delta_rel_rmse"])
-            corrected.append(errors["delta_rel_rmse_noise_corrected"])
+        for repeat in range(repeats):
+            for index, frame_truth in truths.items():
+                start = time.perf_counter()
+                delta, _ = renderer.difference(camera, poses[index], RenderSettings(spp=spp, seed=1000 + 97 * repeat + spp))
+                times.append(time.perf_counter() - start)
+                errors = difference_errors(delta, frame_truth)
+                raw.append(errors["delta_rel_rmse"])
+                corrected.append(errors["delta_rel_rmse_noise_corrected"])
         curve.append({"spp": spp, "ms": float(np.median(times) * 1e3), "delta_rel_rmse": float(np.mean(raw)),
-                      "delta_rel_rmse_noise_corrected": float(np.mean(corrected))})
+                      "delta_rel_rmse_noise_corrected": float(np.mean(corrected)),
+                      "delta_rel_rmse_per_seed": [float(np.mean(raw[k * len(truths):(k + 1) * len(truths)]))
+                                                  for k in range(repeats)]})
     return curve
 
 
@@ -229,7 +235,7 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
                                                        gains0, repeats, matte_truths)
     renderer = RealityRenderer(scene, base_dir, use_cache=False)
     log.info("Mitsuba's differential rendering at increasing spp, for the equal-time comparison")
-    curve = mitsuba_equal_time(renderer, capture.camera, poses, truths)
+    curve = mitsuba_equal_time(renderer, capture.camera, poses, truths, repeats)
     for entry in entries.values():
         point = at_time(curve, entry["frame_ms"])
         entry["mitsuba_equal_time_spp"] = point["spp"]
