@@ -174,7 +174,7 @@ def environment_irradiance(tracer: VoxelConeTracer, positions: np.ndarray, norma
     return radiance.reshape(count, directions, 3).mean(axis=1)
 
 
-def light_irradiance(tracer: VoxelConeTracer, positions: np.ndarray, normals: np.ndarray, light_positions: np.ndarray,
+def patch_irradiance(tracer: VoxelConeTracer, positions: np.ndarray, normals: np.ndarray, light_positions: np.ndarray,
                      light_normals: np.ndarray, light_power: np.ndarray, chunk: int = 4000) -> np.ndarray:
     """E / pi ``(P, 3)`` at P surface points (positions, unit normals ``(P, 3)``) from M light
     samples (positions, unit normals ``(M, 3)``, radiance x area ``(M, 3)``): cos x cos' / d^2
@@ -307,7 +307,7 @@ def recover_clipped_lights(cloud: PointCloud, settings: RecoverySettings = Recov
     for samples in lights:
         share = area[start:start + len(samples)]
         start += len(samples)
-        per_light.append(luminance(light_irradiance(tracer, at, facing,
+        per_light.append(luminance(patch_irradiance(tracer, at, facing,
                                                     *light_patches(cloud, samples, share, s.light_points))))
     gains = fit_gains(observed, rest, np.stack(per_light, axis=1), patch, s)
     radiance = cloud.radiance.copy()
