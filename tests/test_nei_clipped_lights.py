@@ -139,3 +139,31 @@ def test_light_patches_keep_the_lights_power_and_where_it_is():
     centre = (where * power[:, :1]).sum(axis=0) / power[:, 0].sum()
     expected = (positions * (radiance[:, :1] * area[:, None])).sum(axis=0) / (radiance[:, 0] * area).sum()
     np.testing.assert_allclose(centre, expected, atol=2e-3)
+
+
+def test_the_gains_are_fitted_once_per_cloud_and_kept(cornell, tmp_path, monkeypatch):
+    from arlight.nei import clipped_lights as module
+
+    cloud, _ = cornell
+    cache = tmp_path / "recovered_lights.json"
+    first, recovery = module.cached_recovery(cloud, cache)
+    assert cache.is_file()
+
+    def refit(*args, **kwargs):
+        raise AssertionError("fitted again although the cache holds this cloud's gains")
+
+    with monkeypatch.context() as patched:
+        patched.setattr(module, "recover_clipped_lights", refit)
+        again, kept = module.cached_recovery(cloud, cache)
+    np.testing.assert_array_equal(again.radiance, first.radiance)
+    assert [light.gain for light in kept.lights] == [light.gain for light in recovery.lights]
+    # another cloud (one sample brighter) or a cache that is not JSON: fitted again
+    brighter = cloud.radiance.copy()
+    brighter[0] *= 2.0
+    other = PointCloud(cloud.positions, cloud.normals, brighter, cloud.confidence, cloud.clipped)
+    calls = []
+    monkeypatch.setattr(module, "recover_clipped_lights", lambda c, s, seed: calls.append(1) or (c, module.LightRecovery()))
+    module.cached_recovery(other, cache)
+    cache.write_text("not json")
+    module.cached_recovery(cloud, cache)
+    assert len(calls) == 2

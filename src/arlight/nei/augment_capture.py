@@ -40,7 +40,8 @@ def augment_capture(reconstruction: StoredReconstruction, obj: VirtualObject, se
     capture = capture or open_capture(reconstruction.capture, reconstruction.format)
     present, missing = requested_frames(capture, frames)
     chosen = set(present)
-    augmenter = Augmenter(reconstruction.cloud, capture.camera, obj, settings)
+    cache = None if reconstruction.folder is None else reconstruction.folder / "recovered_lights.json"
+    augmenter = Augmenter(reconstruction.cloud, capture.camera, obj, settings, recovery_cache=cache)
     writer = AugmentWriter(out)
     for frame in capture.frames():
         if frame.index not in chosen:

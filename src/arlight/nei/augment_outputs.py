@@ -5,6 +5,9 @@
 ``OUT/difference/NNNNNN.png``   its magnitude, four times the frame's mean brightness = white
 ``OUT/augmented.mp4``           the frames as a video (MPEG-4 part 2, OpenCV's FFmpeg)
 ``OUT/timing.json``             median ms per step (table 7.2's rows), frame_ms, hz, settings
+
+and, in the reconstruction's folder, ``recovered_lights.json``: the clipped lights' gains
+(:func:`arlight.nei.clipped_lights.cached_recovery`), fitted once for its point cloud.
 """
 
 from __future__ import annotations
@@ -29,12 +32,13 @@ class ReconstructionError(ValueError):
 
 @dataclass
 class StoredReconstruction:
-    """points.ply and reconstruction.json of a reconstruction folder."""
+    """points.ply and reconstruction.json of a reconstruction ``folder``."""
 
     cloud: PointCloud
     capture: Path
     format: str
     gbuffer: tuple[int, int]
+    folder: Path | None = None
 
 
 def read_reconstruction(folder: Path) -> StoredReconstruction:
@@ -51,7 +55,7 @@ def read_reconstruction(folder: Path) -> StoredReconstruction:
     cloud = read_ply(folder / "points.ply")
     if len(cloud) == 0:
         raise ReconstructionError(f"{folder / 'points.ply'}: holds no environment samples")
-    return StoredReconstruction(cloud, capture, meta.get("format", "auto"), gbuffer)
+    return StoredReconstruction(cloud, capture, meta.get("format", "auto"), gbuffer, folder)
 
 
 def difference_picture(frame: AugmentedFrame) -> np.ndarray:

@@ -18,6 +18,7 @@ sub-pixel jitter and average them.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Literal
 
 import numpy as np
@@ -31,7 +32,7 @@ from arlight.core.pointcloud_io import PointCloud
 from arlight.core.pose import transform_directions
 from arlight.core.timing import StepTimer
 from arlight.nei.acquisition import AcquisitionPipeline, AcquisitionSettings
-from arlight.nei.clipped_lights import LightRecovery, recover_clipped_lights
+from arlight.nei.clipped_lights import LightRecovery, cached_recovery, recover_clipped_lights
 from arlight.nei.compensation import FrameCompensation, apply_transform
 from arlight.nei.cone_tracing import VoxelConeTracer
 from arlight.nei.differential_background import DifferentialPlan
@@ -101,7 +102,9 @@ class Augmenter:
     reconstruction's point cloud, reference space) seen by ``camera``."""
 
     def __init__(self, cloud: PointCloud, camera, obj: VirtualObject, settings: AugmentSettings = AugmentSettings(),
-                 timer: StepTimer | None = None) -> None:
+                 timer: StepTimer | None = None, recovery_cache: Path | None = None) -> None:
+        """recovery_cache: a JSON file that keeps the clipped lights' gains for this cloud
+        (:func:`arlight.nei.clipped_lights.cached_recovery`); None: fitted each time."""
         if settings.method not in METHODS:
             raise ValueError(f"unknown method {settings.method!r}: use {', '.join(METHODS)}")
         self.settings, self.obj = settings, obj
@@ -109,7 +112,8 @@ class Augmenter:
         self.recovery = LightRecovery()
         if settings.recover_lights:
             with self.timer.step("recover_lights"):
-                cloud, self.recovery = recover_clipped_lights(cloud)
+                cloud, self.recovery = (recover_clipped_lights(cloud) if recovery_cache is None
+                                        else cached_recovery(cloud, recovery_cache))
         self.pipeline = AcquisitionPipeline(camera, settings.acquisition, self.timer)
         self.pipeline.grid = HashGrid.from_cloud(cloud, cell_size=settings.acquisition.cell_size)
         self.pipeline.spatially_ordered = True  # the cloud stays as it is

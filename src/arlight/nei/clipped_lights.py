@@ -27,8 +27,11 @@ over captured: 3.14 and 4.02); DIT's difference-image error 47.1 -> 33.1 %, the 
 
 from __future__ import annotations
 
+import hashlib
+import json
 import logging
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import scipy.sparse
@@ -295,7 +298,7 @@ def recover_clipped_lights(cloud: PointCloud, settings: RecoverySettings = Recov
     patch = np.unique(patch[lit], return_inverse=True)[1].ravel()
     if len(np.unique(patch)) < 2 * len(lights):
         log.warning("clipped lights kept as captured: only %d surface patches to fit their gains to", patch.max(initial=-1) + 1)
-        return cloud, LightRecovery([RecoveredLight(cloud.positions[i].mean(axis=0), i, 1.0) for i in lights])
+        return apply_gains(cloud, lights, np.ones(len(lights)))
     unlit = cloud.radiance.copy()
     unlit[cloud.clipped] = 0.0  # still there to block light, their light comes by the shadow rays
     tracer = VoxelConeTracer(SceneVolume.build(PointCloud(cloud.positions, cloud.normals, unlit, cloud.confidence,
@@ -310,11 +313,46 @@ def recover_clipped_lights(cloud: PointCloud, settings: RecoverySettings = Recov
         per_light.append(luminance(patch_irradiance(tracer, at, facing,
                                                     *light_patches(cloud, samples, share, s.light_points))))
     gains = fit_gains(observed, rest, np.stack(per_light, axis=1), patch, s)
+    return apply_gains(cloud, lights, gains, len(members), int(patch.max()) + 1)
+
+
+def apply_gains(cloud: PointCloud, lights: list[np.ndarray], gains, fit_points: int = 0,
+                patches: int = 0) -> tuple[PointCloud, LightRecovery]:
+    """The cloud with the samples of each light (index arrays, :func:`clipped_lights`) scaled by
+    its gain, and the recovery that says so (fit_points, patches: what the gains were fitted to)."""
     radiance = cloud.radiance.copy()
     for samples, gain in zip(lights, gains):
-        radiance[samples] *= gain
+        radiance[samples] *= np.float32(gain)  # the same rounding whether the gain was fitted or read back
     found = [RecoveredLight(cloud.positions[i].mean(axis=0), i, float(g)) for i, g in zip(lights, gains)]
     for light in found:
         log.info("clipped light at %s (%d samples): gain %.2f", np.round(light.centre, 2), light.samples, light.gain)
     return (PointCloud(cloud.positions, cloud.normals, radiance.astype(np.float32), cloud.confidence, cloud.clipped),
-            LightRecovery(found, len(members), int(patch.max()) + 1))
+            LightRecovery(found, fit_points, patches))
+
+
+def cached_recovery(cloud: PointCloud, cache: Path, settings: RecoverySettings = RecoverySettings(),
+                    seed: int = 0) -> tuple[PointCloud, LightRecovery]:
+    """:func:`recover_clipped_lights`, its gains kept in the JSON file ``cache`` (beside the
+    reconstruction: the fit takes 11-14 s on the office) under a hash of the cloud, the settings
+    and the seed; a cache for another cloud or settings, or one that cannot be read, is fitted
+    again and rewritten (a folder that cannot be written to only logs a warning)."""
+    digest = hashlib.sha256()
+    for column in (cloud.positions, cloud.normals, cloud.radiance, cloud.clipped):
+        digest.update(np.ascontiguousarray(column).tobytes())
+    digest.update(repr((settings, seed)).encode())
+    key = digest.hexdigest()
+    try:
+        stored = json.loads(Path(cache).read_text())
+        if stored.get("key") == key:
+            lights = clipped_lights(cloud, settings.link, settings.least_samples)
+            if len(lights) == len(stored["gains"]):
+                return apply_gains(cloud, lights, stored["gains"], stored["fit_points"], stored["patches"])
+    except (OSError, ValueError, KeyError, TypeError):
+        pass  # no cache yet, or not one of ours: fit
+    recovered, recovery = recover_clipped_lights(cloud, settings, seed)
+    try:
+        Path(cache).write_text(json.dumps({"key": key, "gains": [light.gain for light in recovery.lights],
+                                           **recovery.to_json()}, indent=1))
+    except OSError as error:
+        log.warning("could not keep the clipped lights' gains in %s: %s", cache, error)
+    return recovered, recovery
