@@ -46,6 +46,7 @@ from arlight.core.pointcloud_io import PointCloud
 from arlight.nei.cone_tracing import VoxelConeTracer
 from arlight.nei.light_sources import sample_areas
 from arlight.nei.scene_volume import SceneVolume
+from arlight.nei.surface_sampling import below_horizon
 
 log = logging.getLogger(__name__)
 
@@ -163,15 +164,13 @@ def environment_irradiance(tracer: VoxelConeTracer, positions: np.ndarray, norma
     """E / pi ``(P, 3)`` at P surface points (positions, unit normals ``(P, 3)``) from ``directions``
     cones each, the same lattice about every normal (:func:`hemisphere_lattice`)."""
     mi = mitsuba()
-    import drjit as dr
 
     local = hemisphere_lattice(directions)
     count = len(positions)
     n = device_arrays.vectors(np.repeat(normals, directions, axis=0))
     w = mi.Frame3f(n).to_world(device_arrays.vectors(np.tile(local, (count, 1))))
-    solid_angle = device_arrays.floats(np.tile(np.pi / (directions * local[:, 2]), count))
-    elevation = dr.asin(dr.clip(dr.dot(n, w), 0.0, 1.0))
-    solid_angle = dr.minimum(solid_angle, 2.0 * dr.pi * (1.0 - dr.cos(tracer.horizon * elevation)))
+    solid_angle = below_horizon(n, w, device_arrays.floats(np.tile(np.pi / (directions * local[:, 2]), count)),
+                                tracer.horizon)
     origins = device_arrays.points(np.repeat(positions, directions, axis=0)) + n * (1.5 * tracer.volume.voxel)
     radiance = device_arrays.host(tracer.query(origins, w, solid_angle).radiance)
     return radiance.reshape(count, directions, 3).mean(axis=1)

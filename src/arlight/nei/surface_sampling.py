@@ -43,11 +43,18 @@ def surface_cone(normals, rng, samples: int, horizon: float | None = None):
     surface it starts from. Only VCT needs it: clamping EM's and DIT's cones at the horizon
     sharpened their lookups of bright windows near it and raised the office's difference-image
     error from the true radiance from 42 to 49 % (from the capture it fell by one point)."""
-    import drjit as dr
-
     directions, pdf = cosine_directions(normals, rng)
     solid_angle = cone_solid_angle(pdf, samples)
     if horizon is not None:
-        elevation = dr.asin(dr.clip(dr.dot(normals, directions), 0.0, 1.0))
-        solid_angle = dr.minimum(solid_angle, 2.0 * dr.pi * (1.0 - dr.cos(horizon * elevation)))
+        solid_angle = below_horizon(normals, directions, solid_angle, horizon)
     return directions, solid_angle
+
+
+def below_horizon(normals, directions, solid_angle, horizon: float):
+    """Cone solid angles (mi.Float) narrowed so that each cone's half-angle is at most
+    ``horizon`` times its axis's elevation above the tangent plane of unit ``normals``
+    (see :func:`surface_cone`)."""
+    import drjit as dr
+
+    elevation = dr.asin(dr.clip(dr.dot(normals, directions), 0.0, 1.0))
+    return dr.minimum(solid_angle, 2.0 * dr.pi * (1.0 - dr.cos(horizon * elevation)))
