@@ -10,7 +10,7 @@ from rich.console import Console
 
 from arlight.capture import CaptureError, open_capture
 from arlight.cli.options import index_ranges, indices, vector3
-from arlight.cli.progress import progress_bar
+from arlight.cli.progress import progress_bars
 from arlight.core.materials import ObjectMaterial
 from arlight.core.mesh import MeshError
 from arlight.core.pointcloud_io import PointCloudError
@@ -19,6 +19,7 @@ from arlight.nei.augment_capture import augment_capture, requested_frames
 from arlight.nei.augment_outputs import ReconstructionError, read_reconstruction
 from arlight.nei.augmentation import METHODS, AugmentSettings
 from arlight.nei.quality import PRESETS, preset
+from arlight.nei.surface_gloss import GlossSettings, spaced_sources
 from arlight.nei.virtual_object import VirtualObject
 from arlight.world.mitsuba_scene import load_scene_mesh
 
@@ -39,6 +40,10 @@ def augment(
     recover_lights: bool = typer.Option(True, "--recover-lights/--keep-clipped-lights",
                                         help="Scale the lights the camera saturated by gains fitted to the room's "
                                         "shading (arlight.nei.clipped_lights), or keep them as captured."),
+    glossy_surfaces: bool = typer.Option(True, "--glossy-surfaces/--matte-surfaces",
+                                         help="Fit the real surfaces' gloss to the capture, so that the object shows "
+                                         "in a glossy table (arlight.nei.surface_gloss), or take them all as "
+                                         "Lambertian, as the thesis does."),
     material: str = typer.Option("lambert", help="Object material: lambert, phong or metal."),
     albedo: str = typer.Option("0.7,0.7,0.7", help="R,G,B diffuse albedo of the object."),
     frames: str = typer.Option("", help="Frame indices to augment, e.g. 0,5,10-20 (default: all)."),
@@ -68,22 +73,28 @@ def augment(
             console.print(f"[yellow]note:[/yellow] {note}")
         settings = AugmentSettings(method=method, quality=chosen, progressive=progressive,
                                    acquisition=AcquisitionSettings(gbuffer=stored.gbuffer), light_samples=light_samples,
-                                   recover_lights=recover_lights)
+                                   recover_lights=recover_lights, glossy_surfaces=glossy_surfaces)
         wanted = indices(frames) if frames else None
         source = open_capture(stored.capture, stored.format)
         present, missing = requested_frames(source, wanted)
         if missing:
             console.print(f"[yellow]note:[/yellow] {len(missing)} of the {len(wanted)} frames asked for are not in "
                           f"{stored.capture} ({index_ranges(missing)}); augmenting the other {len(present)}")
-        with progress_bar(console, f"augmenting ({method}, {quality})", len(present)) as advance:
+        with progress_bars(console) as bar:
+            gloss_frame = bar("fitting the surfaces' gloss", len(spaced_sources(source, GlossSettings().frames)))
+            advance = bar(f"augmenting ({method}, {quality})", len(present))
             figures, augmenter = augment_capture(stored, obj, settings, out, wanted, source,
-                                                 on_frame=lambda _: advance())
+                                                 on_frame=lambda _: advance(), on_gloss_frame=gloss_frame)
     except (CaptureError, ReconstructionError, PointCloudError, MeshError, ValueError) as error:
         console.print(f"[red]error:[/red] {error}")
         raise typer.Exit(1) from error
     for light in augmenter.recovery.lights:
         console.print(f"clipped light at {', '.join(f'{v:.2f}' for v in light.centre)} ({light.samples} points): "
                       f"radiance x {light.gain:.2f}, fitted to the room's shading")
+    if augmenter.gloss is not None:
+        fitted = augmenter.gloss.to_json()
+        console.print(f"surface gloss from {fitted['frames']} frames: {fitted['glossy_cells']} of {fitted['cells']} "
+                      f"surface cells glossy, median k_s {fitted['median_specular']:.3f}")
     console.print(augmenter.timer.table(f"augmentation, {method} {quality} (thesis table 7.2)"))
     console.print(f"{figures['frames']} frames, {figures['frame_ms']:.0f} ms a frame ({figures['hz']:.1f} Hz); "
                   f"wrote {out / 'frames'}, {out / 'difference'}, {out / 'augmented.mp4'}, {out / 'timing.json'}")

@@ -20,7 +20,7 @@ from rich.console import Console
 
 from arlight.capture import open_capture
 from arlight.cli.options import resolution as parse_resolution
-from arlight.cli.progress import progress_bar
+from arlight.cli.progress import progress_bar, progress_bars
 from arlight.core import backend
 from arlight.core.image_io import write_image
 from arlight.core.materials import ObjectMaterial
@@ -32,6 +32,7 @@ from arlight.nei.augment_outputs import difference_picture, read_reconstruction
 from arlight.nei.augmentation import METHODS, AugmentSettings
 from arlight.nei.quality import PRESETS, preset
 from arlight.nei.reconstruction import reconstruct, write_reconstruction
+from arlight.nei.surface_gloss import GlossSettings, spaced_sources
 from arlight.nei.virtual_object import VirtualObject
 from arlight.world.builtin_scenes import builtin_scene
 from arlight.world.groundtruth import augmentation_truth
@@ -82,7 +83,10 @@ def demo(
     settings = AugmentSettings(method=method, quality=chosen, acquisition=AcquisitionSettings(gbuffer=size))
     shown = orbit[len(orbit) // 2]
     kept = {}
-    with timer.step("augment"), progress_bar(console, f"augmenting ({method}, {quality})", len(orbit)) as advance:
+    with timer.step("augment"), progress_bars(console) as bar:
+        gloss_frame = bar("fitting the surfaces' gloss", len(spaced_sources(capture, GlossSettings().frames)))
+        advance = bar(f"augmenting ({method}, {quality})", len(orbit))
+
         def keep(result) -> None:
             if result.index == shown:
                 kept["result"] = result
@@ -90,7 +94,7 @@ def demo(
 
         stored = read_reconstruction(recon_dir)
         figures, augmenter = augment_capture(stored, obj, settings, out / "augmented", orbit,
-                                             capture, on_frame=keep)
+                                             capture, on_frame=keep, on_gloss_frame=gloss_frame)
     truth = SimulationTruth.read(capture_dir)
     with timer.step("ground truth frame"):
         frame_truth = augmentation_truth(scene, base_dir, camera, truth.poses[shown], RenderSettings(spp=spp, seed=1),
@@ -107,6 +111,9 @@ def demo(
     stages = "\n".join(f"| {k} | {v / 1e3:.1f} |" for k, v in timer.medians_ms().items())
     recovered = ", ".join(f"{light.gain:.2f} at {', '.join(f'{v:.1f}' for v in light.centre)} m"
                           for light in augmenter.recovery.lights) or "none was found"
+    fitted = augmenter.gloss.to_json() if augmenter.gloss is not None else None
+    gloss = ("none fitted" if fitted is None else f"{fitted['glossy_cells']} of {fitted['cells']} surface cells "
+             f"glossy, median k_s {fitted['median_specular']:.3f}")
     (out / "report.md").write_text(
         f"# arlight demo\n\nBackend `{backend.variant()}`. The built-in office, simulated with a mobile RGB-D "
         f"camera (auto exposure and white balance): {scan_frames} frames scanning the room, {orbit_frames} "
@@ -121,7 +128,8 @@ def demo(
         f"{stored.cloud.clipped_share():.0%} of the captured light is only a lower bound (`clipped` in "
         "`points.ply`): the point cloud underestimates the lights, which would leave the Bunny too dark and the "
         "reflectance of the surfaces they light too high (thesis section 7.6.5). The augmentation scaled each "
-        f"clipped light by the gain the room's shading asks for ({recovered}).\n\n"
+        f"clipped light by the gain the room's shading asks for ({recovered}), and fitted the surfaces' gloss to "
+        f"how their colour changes with the view ({gloss}), so that the Bunny shows in the glossy table top.\n\n"
         "Difference image |L_r+v - L_r| (white = four times the frame's mean) and estimated reflectance:\n\n"
         "![difference](difference.png) ![reflectance](reflectance.png)\n\n"
         f"## Per frame ({figures['frame_ms']:.0f} ms, {figures['hz']:.1f} Hz)\n\n| step | ms |\n|---|---|\n{steps}\n\n"

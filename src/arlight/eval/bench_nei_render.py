@@ -16,7 +16,9 @@ the true ones), ``lights_as_captured`` the ``med`` entries without. Every entry 
 measured against the truth of the office with all its surfaces Lambertian
 (``lambertian_world``, the glossy table top made matte): the capture stays the glossy one, so
 the gap shows what the thesis's Lambertian model of the real surfaces (eq. 7.8) cannot render,
-the Bunny's reflection in the table.
+the Bunny's reflection in the table. Every entry but the thesis estimator's renders the table's
+gloss, fitted once to the capture (:mod:`arlight.nei.surface_gloss`; ``surface_gloss`` says what
+was found); ``matte_surfaces`` renders the ``med`` entries with every real surface Lambertian.
 Difference images are compared as :mod:`arlight.eval.augmentation_metrics` describes (blurred
 alike, and with the truth's remaining variance taken out: ``*_noise_corrected``).
 """
@@ -46,6 +48,7 @@ from arlight.nei.augmentation import METHODS, Augmenter, AugmentSettings
 from arlight.nei.clipped_lights import LightRecovery, recover_clipped_lights
 from arlight.nei.quality import PRESETS
 from arlight.nei.reconstruction import reconstruct, write_reconstruction
+from arlight.nei.surface_gloss import surface_gloss
 from arlight.nei.virtual_object import VirtualObject
 from arlight.world.builtin_scenes import builtin_scene
 from arlight.world.groundtruth import augmentation_truth
@@ -164,13 +167,13 @@ def lambertian_world(scene):
 
 
 def render_entry(cloud, camera, obj, settings: AugmentSettings, frames: dict, truths: dict, gains0,
-                 repeats: int, matte_truths: dict | None = None) -> dict:
+                 repeats: int, matte_truths: dict | None = None, gloss=None) -> dict:
     """Time one method and preset over ``frames`` (after a warm-up pass) and measure its errors:
     each repeat renders with another seed, and the errors are means over frames and seeds (the
     seeds' own means in ``delta_rel_rmse_per_seed``: one seed's figure moves by a few points).
     With ``matte_truths`` (the frames' truths of :func:`lambertian_world`), the same errors
-    against them in ``lambertian_world``."""
-    augmenter = Augmenter(cloud, camera, obj, settings)
+    against them in ``lambertian_world``. gloss: the real surfaces' (None: Lambertian)."""
+    augmenter = Augmenter(cloud, camera, obj, settings, gloss=gloss)
     build_ms = augmenter.timer.medians_ms()["build_representation"]
     first = time.perf_counter()
     for frame in frames.values():
@@ -220,9 +223,13 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
     start = time.perf_counter()
     recovered, recovery = recover_clipped_lights(cloud)
     recovery_ms = (time.perf_counter() - start) * 1e3
+    acquisition = AcquisitionSettings(gbuffer=resolution)
+    log.info("the real surfaces' gloss, fitted to the capture")
+    start = time.perf_counter()
+    gloss = surface_gloss(recovered, capture, acquisition)
+    gloss_figures = {"ms": (time.perf_counter() - start) * 1e3, **gloss.to_json()}
     objects: dict[tuple, VirtualObject] = {}
     entries: dict[str, dict] = {}
-    acquisition = AcquisitionSettings(gbuffer=resolution)
     for method in METHODS:
         for name, quality in PRESETS.items():
             key = tuple(quality.object_volume)
@@ -232,7 +239,7 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
             settings = AugmentSettings(method=method, quality=quality, acquisition=acquisition, recover_lights=False)
             log.info("%s/%s", method, name)
             entries[f"{method}/{name}"] = render_entry(recovered, capture.camera, objects[key], settings, frames, truths,
-                                                       gains0, repeats, matte_truths)
+                                                       gains0, repeats, matte_truths, gloss)
     renderer = RealityRenderer(scene, base_dir, use_cache=False)
     log.info("Mitsuba's differential rendering at increasing spp, for the equal-time comparison")
     curve = mitsuba_equal_time(renderer, capture.camera, poses, truths, repeats)
@@ -249,15 +256,16 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
                                    recover_lights=False)
         thesis_estimator[f"{method}/med"] = render_entry(recovered, capture.camera, objects[tuple(PRESETS["med"].object_volume)],
                                                          settings, frames, truths, gains0, repeats)
-    log.info("the same methods from the true radiance, and with the clipped lights as captured")
+    log.info("the same methods from the true radiance, with the clipped lights as captured, and with matte surfaces")
     true_light = true_radiance_cloud(cloud, truth, capture.camera, range(scan_frames), gains0)
-    with_true_radiance, lights_as_captured = {}, {}
-    for source, figures in ((true_light, with_true_radiance), (cloud, lights_as_captured)):
-        for method in METHODS:  # the same renderers: what the capture costs, and what the recovery gives
+    with_true_radiance, lights_as_captured, matte_surfaces = {}, {}, {}
+    for source, figures, surfaces in ((true_light, with_true_radiance, gloss), (cloud, lights_as_captured, gloss),
+                                      (recovered, matte_surfaces, None)):
+        for method in METHODS:  # the same renderers: what the capture costs, what the recovery and the gloss give
             settings = AugmentSettings(method=method, quality=PRESETS["med"], acquisition=acquisition,
                                        recover_lights=False)
             entry = render_entry(source, capture.camera, objects[tuple(PRESETS["med"].object_volume)], settings,
-                                 frames, truths, gains0, repeats, matte_truths)
+                                 frames, truths, gains0, repeats, matte_truths, surfaces)
             figures[f"{method}/med"] = {k: entry[k] for k in ("delta_rel_rmse", "delta_rel_rmse_noise_corrected",
                                                               "object_rel_rmse", "delta_rel_rmse_per_seed",
                                                               "lambertian_world")}
@@ -267,7 +275,7 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
         settings = AugmentSettings(method="dit", quality=high, progressive=passes, acquisition=acquisition,
                                    recover_lights=False)
         log.info("progressive dit/high, %d passes", passes)
-        augmenter = Augmenter(recovered, capture.camera, objects[tuple(high.object_volume)], settings)
+        augmenter = Augmenter(recovered, capture.camera, objects[tuple(high.object_volume)], settings, gloss=gloss)
         per_frame, matte, seconds = {}, [], []
         for index, frame in frames.items():
             start = time.perf_counter()
@@ -285,6 +293,7 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
             "presets": {name: asdict(q) for name, q in PRESETS.items()},
             "entries": entries, "mitsuba_curve": curve, "progressive_dit_high": converging,
             "with_true_radiance": with_true_radiance, "lights_as_captured": lights_as_captured,
+            "matte_surfaces": matte_surfaces, "surface_gloss": gloss_figures,
             "light_recovery": recovery_figures(recovery, recovery_ms, cloud, true_light),
             "thesis_estimator": thesis_estimator,
             "light_samples": AugmentSettings().light_samples}
@@ -312,7 +321,8 @@ def table(figures: dict) -> Table:
     for name, e in figures.get("thesis_estimator", {}).items():
         t.add_row(f"{name} (no lights apart)", f"{e['frame_ms']:.0f}", f"{e['hz']:.1f}", f"{e['delta_rel_rmse']:.1%}",
                   seeds(e), f"{e['delta_rel_rmse_noise_corrected']:.1%}", f"{e['object_rel_rmse']:.1%}", "", "", "", "")
-    for group, label in (("with_true_radiance", "true radiance"), ("lights_as_captured", "lights as captured")):
+    for group, label in (("with_true_radiance", "true radiance"), ("lights_as_captured", "lights as captured"),
+                         ("matte_surfaces", "matte surfaces")):
         for name, e in figures.get(group, {}).items():
             t.add_row(f"{name} ({label})", "", "", f"{e['delta_rel_rmse']:.1%}", seeds(e),
                       f"{e['delta_rel_rmse_noise_corrected']:.1%}", f"{e['object_rel_rmse']:.1%}", matte(e), "", "", "")
@@ -324,4 +334,9 @@ def table(figures: dict) -> Table:
     if recovery and recovery["lights"]:
         t.caption = "clipped lights' gains (true): " + ", ".join(
             f"{light['gain']:.2f} ({light['true_gain']:.2f})" for light in recovery["lights"]) + f", {recovery['ms']:.0f} ms"
+    fitted = figures.get("surface_gloss")
+    if fitted:
+        t.caption = (t.caption + "; " if t.caption else "") + (
+            f"surface gloss: {fitted['glossy_cells']} of {fitted['cells']} cells, median k_s "
+            f"{fitted['median_specular']:.3f}, {fitted['ms']:.0f} ms")
     return t

@@ -31,17 +31,23 @@ def requested_frames(capture: Capture, frames: list[int] | None) -> tuple[list[i
 
 def augment_capture(reconstruction: StoredReconstruction, obj: VirtualObject, settings: AugmentSettings, out: Path,
                     frames: list[int] | None = None, capture: Capture | None = None,
-                    on_frame: Callable[[AugmentedFrame], None] | None = None) -> tuple[dict, Augmenter]:
+                    on_frame: Callable[[AugmentedFrame], None] | None = None,
+                    on_gloss_frame: Callable[[], None] | None = None) -> tuple[dict, Augmenter]:
     """Augment ``frames`` (the capture's frame indices; all by default) of the reconstruction's capture
     (or ``capture``) and write them under ``out`` (see :mod:`arlight.nei.augment_outputs`); the
     timing figures list the indices asked for that the capture does not hold
-    (``frames_not_in_capture``). Returns the timing figures and the augmenter (its timer and
+    (``frames_not_in_capture``). With ``settings.glossy_surfaces`` the real surfaces' gloss is
+    first fitted to the capture (``on_gloss_frame`` is called for each frame it reads) and kept
+    beside the reconstruction with the clipped lights' gains. Returns the timing figures and the augmenter (its timer and
     representation)."""
     capture = capture or open_capture(reconstruction.capture, reconstruction.format)
     present, missing = requested_frames(capture, frames)
     chosen = set(present)
-    cache = None if reconstruction.folder is None else reconstruction.folder / "recovered_lights.json"
-    augmenter = Augmenter(reconstruction.cloud, capture.camera, obj, settings, recovery_cache=cache)
+    folder = reconstruction.folder
+    augmenter = Augmenter(reconstruction.cloud, capture.camera, obj, settings,
+                          recovery_cache=None if folder is None else folder / "recovered_lights.json")
+    if settings.glossy_surfaces:
+        augmenter.fit_gloss(capture, None if folder is None else folder / "surface_gloss.npz", on_frame=on_gloss_frame)
     writer = AugmentWriter(out)
     for frame in capture.frames():
         if frame.index not in chosen:
@@ -58,6 +64,7 @@ def augment_capture(reconstruction: StoredReconstruction, obj: VirtualObject, se
                    "gbuffer": list(settings.acquisition.gbuffer), "object_voxels": list(obj.volume.shape),
                    "clipped_radiance_share": reconstruction.cloud.clipped_share(),
                    "recovered_lights": augmenter.recovery.to_json(),
+                   "surface_gloss": None if augmenter.gloss is None else augmenter.gloss.to_json(),
                    "mesh_open_edges": obj.volume.boundary_edges, "inside_vote_disagreement": obj.volume.disagreement,
                    "frames_not_in_capture": missing,
                    "skipped_frames": [{"index": i, "reason": r} for i, r in capture.skipped]}

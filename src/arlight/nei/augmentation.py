@@ -38,6 +38,7 @@ from arlight.nei.cone_tracing import VoxelConeTracer
 from arlight.nei.differential_background import DifferentialPlan
 from arlight.nei.distance_impostor import DistanceImpostor
 from arlight.nei.environment_map import EnvironmentMapQuery
+from arlight.nei.glossy_reflection import glossy_difference, mirror_radiance
 from arlight.nei.hash_grid import HashGrid
 from arlight.nei.impostor_tracing import ImpostorTracer
 from arlight.nei.light_sources import DeviceLights, ExtractedLights, LightShadowPlan, SampledLights, light_irradiance
@@ -45,6 +46,7 @@ from arlight.nei.material_estimation import estimate_reflectance
 from arlight.nei.object_shading import shade_object
 from arlight.nei.quality import PRESETS, Quality
 from arlight.nei.scene_volume import SceneVolume
+from arlight.nei.surface_gloss import GlossSettings, SurfaceGloss, cached_gloss, surface_gloss
 from arlight.nei.virtual_object import VirtualObject
 
 Method = Literal["em", "dit", "vct"]
@@ -64,7 +66,11 @@ class AugmentSettings:
     the cones, as in the thesis); light_threshold: the luminance (reference space) above which a
     sample's excess is such a light (None: the module's default); recover_lights: scale the
     cloud's clipped lights by the gains :func:`arlight.nei.clipped_lights.recover_clipped_lights`
-    fits to the room's shading (False: as captured, lower bounds)."""
+    fits to the room's shading (False: as captured, lower bounds); glossy_surfaces: fit the real
+    surfaces' gloss to the capture (:meth:`Augmenter.fit_gloss`, which
+    :func:`arlight.nei.augment_capture.augment_capture` calls; False: all Lambertian, as in the
+    thesis); gloss_samples: rays per glossy pixel into its mirror cone for the object's reflection
+    (:mod:`arlight.nei.glossy_reflection`)."""
 
     method: Method = "dit"
     quality: Quality = PRESETS["med"]
@@ -76,6 +82,8 @@ class AugmentSettings:
     light_samples: int = 4
     light_threshold: float | None = None
     recover_lights: bool = True
+    glossy_surfaces: bool = True
+    gloss_samples: int = 4
 
 
 @dataclass
@@ -102,9 +110,12 @@ class Augmenter:
     reconstruction's point cloud, reference space) seen by ``camera``."""
 
     def __init__(self, cloud: PointCloud, camera, obj: VirtualObject, settings: AugmentSettings = AugmentSettings(),
-                 timer: StepTimer | None = None, recovery_cache: Path | None = None) -> None:
+                 timer: StepTimer | None = None, recovery_cache: Path | None = None,
+                 gloss: SurfaceGloss | None = None) -> None:
         """recovery_cache: a JSON file that keeps the clipped lights' gains for this cloud
-        (:func:`arlight.nei.clipped_lights.cached_recovery`); None: fitted each time."""
+        (:func:`arlight.nei.clipped_lights.cached_recovery`); None: fitted each time. gloss: the
+        real surfaces' k_s (:mod:`arlight.nei.surface_gloss`; None: all Lambertian, as in the
+        thesis, until :meth:`fit_gloss`)."""
         if settings.method not in METHODS:
             raise ValueError(f"unknown method {settings.method!r}: use {', '.join(METHODS)}")
         self.settings, self.obj = settings, obj
@@ -114,6 +125,7 @@ class Augmenter:
             with self.timer.step("recover_lights"):
                 cloud, self.recovery = (recover_clipped_lights(cloud) if recovery_cache is None
                                         else cached_recovery(cloud, recovery_cache))
+        self.cloud, self.gloss = cloud, gloss
         self.pipeline = AcquisitionPipeline(camera, settings.acquisition, self.timer)
         self.pipeline.grid = HashGrid.from_cloud(cloud, cell_size=settings.acquisition.cell_size)
         self.pipeline.spatially_ordered = True  # the cloud stays as it is
@@ -135,6 +147,17 @@ class Augmenter:
                 self.object_lights = SampledLights(self.lights, settings.light_samples, self.hidden_environment,
                                                    self.visibility)
         self._rays = self.gcamera.unproject(pixel_grid(self.gcamera.width, self.gcamera.height))
+
+    def fit_gloss(self, capture, cache: Path | None = None, settings: GlossSettings = GlossSettings(),
+                  on_frame=None) -> SurfaceGloss:
+        """Fit the real surfaces' gloss to ``capture``'s frames against :attr:`cloud` (its clipped
+        lights recovered) and render with it from now on; ``cache``: a NumPy archive that keeps it
+        (:func:`arlight.nei.surface_gloss.cached_gloss`); on_frame: called for each frame."""
+        with self.timer.step("fit_gloss"):
+            acquisition = self.settings.acquisition
+            self.gloss = (surface_gloss(self.cloud, capture, acquisition, settings, on_frame) if cache is None
+                          else cached_gloss(self.cloud, capture, cache, acquisition, settings, on_frame))
+        return self.gloss
 
     def _representation(self, grid: HashGrid, cloud: PointCloud):
         """The environment that answers the settings' method, and the one material estimation
@@ -167,6 +190,7 @@ class Augmenter:
         depth = gbuffer.depth.ravel().astype(np.float64)
         rays = transform_directions(pose, self._rays)
         positions = pose[:3, 3] + rays * (depth / self._rays[:, 2])[:, None]
+        towards_eye = -rays / np.linalg.norm(rays, axis=1, keepdims=True)
         normals = gbuffer.normal.reshape(-1, 3).astype(np.float64)
         normals *= np.where(np.einsum("ij,ij->i", normals, rays) > 0, -1.0, 1.0)[:, None]  # facing the camera
         observed = corrected.reshape(-1, 3)
@@ -176,7 +200,7 @@ class Augmenter:
         reflectance = np.full((h * w, 3), np.nan)
         streams = (seed * 7919 + frame.index) * 1009
         for sweep in range(s.progressive):
-            base = (streams + sweep) * 6
+            base = (streams + sweep) * 8
             jitter = (0.0, 0.0) if s.progressive == 1 else tuple(rng.uniform(-0.5, 0.5, 2))
             with t.step("render_object"):
                 hits = self.obj.primary(self.gcamera, pose, gbuffer.depth, jitter)
@@ -185,6 +209,9 @@ class Augmenter:
                                                         q.self_shadow, base, self.object_lights))
                 coverage_sum += mask
             background = np.flatnonzero(~mask & (depth > 0))
+            specular = np.zeros(len(background)) if self.gloss is None else self.gloss.at(
+                rows.take(positions, background), np.einsum("ij,ij->i", rows.take(towards_eye, background),
+                                                            rows.take(normals, background)))
             with t.step("differential_background"):
                 at, facing = rows.take(positions, background), rows.take(normals, background)
                 plan = DifferentialPlan.draw(at, facing, self.obj.volume, q.differential_samples, q.cache, base + 1,
@@ -198,14 +225,25 @@ class Augmenter:
                 at, facing = rows.take(positions, changed), rows.take(normals, changed)
                 direct = None if self.lights is None else light_irradiance(
                     at, facing, self.lights, self.visibility, s.light_samples, base + 5, s.offset)
-                rows.put(rho, affected, estimate_reflectance(at, facing, rows.take(observed, changed),
-                                                             self.material_environment, q.material_samples,
-                                                             base + 2, s.offset, direct))
+                seen = rows.take(observed, changed)
+                glossy = np.flatnonzero(specular[affected] > 0)
+                if len(glossy):  # the reflection is not albedo
+                    seen[glossy] -= specular[affected][glossy, None] * mirror_radiance(
+                        at[glossy], facing[glossy], rows.take(towards_eye, changed[glossy]), self.environment,
+                        self.gloss.aperture, s.offset)
+                rows.put(rho, affected, estimate_reflectance(at, facing, seen, self.material_environment,
+                                                             q.material_samples, base + 2, s.offset, direct))
             with t.step("differential_background"):
                 change = plan.trace(rho, self.obj.volume, self.environment, base + 3, self.hidden_environment,
                                     self.object_lights)
                 if shadow_rays is not None:
                     change += shadow_rays.trace(rho, self.lights, self.obj.volume, self.visibility)
+                glossy = np.flatnonzero(specular > 0)
+                if len(glossy) and s.gloss_samples > 0:
+                    rows.add(change, glossy, glossy_difference(
+                        rows.take(positions, background[glossy]), rows.take(normals, background[glossy]),
+                        rows.take(towards_eye, background[glossy]), specular[glossy], self.obj.volume, self.environment,
+                        s.gloss_samples, self.gloss.aperture, base + 6, s.offset, self.object_lights))
                 rows.add(delta_sum, background, change)
                 background_passes[background] += 1
             rows.put(reflectance, changed, rows.take(rho, affected))

@@ -48,10 +48,13 @@ class DifferentialPlan:
 
     @classmethod
     def draw(cls, positions: np.ndarray, normals: np.ndarray, volume: ObjectVolume, samples: int, cache: int,
-             seed: int = 0, offset: float = 0.01, horizon: float | None = None) -> "DifferentialPlan":
+             seed: int = 0, offset: float = 0.01, horizon: float | None = None, lobe=None) -> "DifferentialPlan":
         """Draw ``samples`` candidates per point (positions, unit normals ``(P, 3)``) and keep the
         traced ones; ``cache`` >= ``samples`` traces every hit (the plain estimator of eq. 7.8);
-        horizon: the environment's (:func:`~arlight.nei.surface_sampling.surface_cone`).
+        horizon: the environment's (:func:`~arlight.nei.surface_sampling.surface_cone`). lobe:
+        draws the candidates instead of the cosine cones, ``lobe(rng)`` -> (directions
+        mi.Vector3f, solid angles mi.Float), one per point's lane (a glossy lobe:
+        :func:`arlight.nei.glossy_reflection.mirror_lobe`); those below the surface are dropped.
 
         One lane per point loops over its candidates and stores the hits it keeps: a lane per
         candidate (P N lanes, 900k on the office) gathered its point's position and normal and
@@ -68,8 +71,9 @@ class DifferentialPlan:
         first = dr.arange(mi.UInt32, count) * cache
 
         def candidate(hits, rng):
-            w, cone = surface_cone(n, rng, samples, horizon)
+            w, cone = surface_cone(n, rng, samples, horizon) if lobe is None else lobe(rng)
             _, _, in_box = volume.box_interval(origins, w)
+            in_box &= dr.dot(n, w) > 0
             kept = in_box & (hits < cache)
             dr.scatter(directions, w, first + hits, kept)
             dr.scatter(solid_angle, cone, first + hits, kept)
