@@ -112,16 +112,21 @@ def test_capture_command_on_a_simulated_capture(tmp_path, monkeypatch):
     assert augment_timing["frames"] == 2 and augment_timing["steps_ms"]["render_object"] > 0
     recovered = augment_timing["settings"]["recovered_lights"]
     assert {"lights", "fit_points", "patches"} <= set(recovered)
+    gloss = augment_timing["settings"]["surface_gloss"]
+    assert gloss["frames"] >= 1 and 0 <= gloss["glossy_cells"] <= gloss["cells"]
+    assert (recon / "surface_gloss.npz").is_file()  # kept with the reconstruction
     # an object far outside the room changes nothing: composition and C_t^-1 give the frame back (at
     # 50 m, the sparse capture's holes let a candidate or two see it)
     far = tmp_path / "far"
     result = runner.invoke(app, ["augment", str(recon), "--object", "builtin:object", "--at", "1000,1000,1000",
-                                 "--quality", "low", "--frames", "2,5-6", "--keep-clipped-lights", "--out", str(far)])
+                                 "--quality", "low", "--frames", "2,5-6", "--keep-clipped-lights", "--matte-surfaces",
+                                 "--out", str(far)])
     assert result.exit_code == 0, result.output
     assert "2 of the 3 frames asked for are not in" in " ".join(result.output.split())
     far_timing = json.loads((far / "timing.json").read_text())
     assert far_timing["frames"] == 1 and far_timing["settings"]["frames_not_in_capture"] == [5, 6]
     assert far_timing["settings"]["recovered_lights"]["lights"] == []  # kept as captured
+    assert far_timing["settings"]["surface_gloss"] is None  # all Lambertian
     from arlight.capture import open_capture
     from arlight.core.colour import gamma_to_linear, linear_to_gamma
     from arlight.core.image_io import read_image

@@ -155,9 +155,12 @@ def fit_gloss(observations: GlossObservations, settings: GlossSettings = GlossSe
     about each cell's means, pooled over the cells within ``radius`` whose normals agree; its
     standard error clustered by frame (a frame's pixels share its compensation's error: counted
     as independent, they made 13 % of the office's matte floor glossy), and the slope kept where
-    a t-test with the frames as its degrees of freedom says it is not 0 at ``false_alarm``."""
-    from scipy.stats import t as student_t
+    a t-test with the frames as its degrees of freedom says it is not 0 at ``false_alarm``.
 
+    Tried and not kept: cells without a significant neighbourhood taking the slope of coarser
+    cells (6 and 12 cm, pooled over 30 and 60 cm, each tested at false_alarm / 4^level). The
+    office's table top went from 21 to 29 % glossy, its floor from 3 to 6 % (the demo's 6 to
+    13 %), and the difference images changed by less than the seeds move them."""
     s = settings
     if len(observations.keys) == 0:  # no frame could be compensated: nothing is known to be glossy
         return SurfaceGloss(s.cell, s.aperture, np.zeros(0, np.int64), np.zeros(0, np.float32), frames, s.fresnel)
@@ -187,20 +190,33 @@ def fit_gloss(observations: GlossObservations, settings: GlossSettings = GlossSe
     centre = np.stack([per_cell(observations.positions[:, k]) for k in range(3)], axis=1) / per_cell(
         np.ones(len(cell)))[:, None]
     normal = np.stack([per_cell(observations.normals[:, k]) for k in range(3)], axis=1)
-    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
-    pool = neighbourhoods(centre, normal, s.radius, s.normal_agreement)
     shape = (count, len(frame_ids))
-    cross = (pool @ scipy.sparse.csr_matrix((d_s * d_l, (unit_cell, unit_frame)), shape=shape)).toarray()
-    spread = (pool @ scipy.sparse.csr_matrix((d_s * d_s, (unit_cell, unit_frame)), shape=shape)).toarray()
+    cross = scipy.sparse.csr_matrix((d_s * d_l, (unit_cell, unit_frame)), shape=shape)
+    spread = scipy.sparse.csr_matrix((d_s * d_s, (unit_cell, unit_frame)), shape=shape)
+    slope, glossy = pooled_slope(centre, normal, cross, spread, s.radius, s.false_alarm, s)
+    specular = np.where(glossy, np.clip(slope, 0.0, s.max_specular), 0.0).astype(np.float32)
+    return SurfaceGloss(s.cell, s.aperture, keys, specular, frames, s.fresnel)
+
+
+def pooled_slope(centre: np.ndarray, normal: np.ndarray, cross, spread, radius: float, false_alarm: float,
+                 settings: GlossSettings) -> tuple[np.ndarray, np.ndarray]:
+    """The slope of L on S of C cells (centres (C, 3), normals (C, 3), any length), pooled over the
+    cells within ``radius`` whose normals agree, from each cell's sums per frame of the
+    deviations' products (cross: d_s d_l, spread: d_s^2; sparse (C, F)); and whether it passes
+    the t-test clustered by frame at the level ``false_alarm``. (C,) float and bool."""
+    from scipy.stats import t as student_t
+
+    s = settings
+    normal = normal / np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
+    pool = neighbourhoods(centre, normal, radius, s.normal_agreement)
+    cross, spread = (pool @ cross).toarray(), (pool @ spread).toarray()
     sxy, sxx = cross.sum(axis=1), spread.sum(axis=1)
     slope = np.where(sxx > 0, sxy / np.maximum(sxx, 1e-30), 0.0)
     clusters = (spread > 0).sum(axis=1)
     score = cross - slope[:, None] * spread  # per frame: sum of d_s times the residual
     error = np.sqrt((score**2).sum(axis=1) * clusters / np.maximum(clusters - 1, 1)) / np.maximum(sxx, 1e-30)
-    critical = student_t.ppf(1.0 - s.false_alarm, np.maximum(clusters - 1, 1))
-    glossy = (clusters >= s.least_views) & (sxx > 0) & (slope > critical * error)
-    specular = np.where(glossy, np.clip(slope, 0.0, s.max_specular), 0.0).astype(np.float32)
-    return SurfaceGloss(s.cell, s.aperture, keys, specular, frames, s.fresnel)
+    critical = student_t.ppf(1.0 - false_alarm, np.maximum(clusters - 1, 1))
+    return slope, (clusters >= s.least_views) & (sxx > 0) & (slope > critical * error)
 
 
 def plausible(cell: np.ndarray, lum: np.ndarray, mirror: np.ndarray, cells: int, settings: GlossSettings) -> np.ndarray:
