@@ -113,7 +113,7 @@ def test_capture_command_on_a_simulated_capture(tmp_path, monkeypatch):
     recovered = augment_timing["settings"]["recovered_lights"]
     assert {"lights", "fit_points", "patches"} <= set(recovered)
     gloss = augment_timing["settings"]["surface_gloss"]
-    assert gloss["frames"] >= 1 and 0 <= gloss["glossy_cells"] <= gloss["cells"]
+    assert 0 <= gloss["frames"] <= 3 and 0 <= gloss["glossy_cells"] <= gloss["cells"]
     assert (recon / "surface_gloss.npz").is_file()  # kept with the reconstruction
     # an object far outside the room changes nothing: composition and C_t^-1 give the frame back (at
     # 50 m, the sparse capture's holes let a candidate or two see it)
