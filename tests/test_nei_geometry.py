@@ -169,6 +169,34 @@ def test_splat_keeps_the_nearest_surface(rng, spatially_ordered):
                                                  layers[3.0][:, 1] * 160 + layers[3.0][:, 0])].any()
 
 
+def test_splat_sums_do_not_depend_on_the_samples_order(rng):
+    """Many samples of random radiance per pixel, splatted in two orders: the same buffer to the
+    bit (the threads' float adds gave sums that differed in their last bits from run to run), and
+    each pixel's mean radiance that of its samples (fixed point, within 1e-7)."""
+    from arlight.core import device_arrays
+    from arlight.nei.hash_grid import GridSamples
+
+    pose = look_at([0, 0, 0], [0, 0, 1], up=(0, -1, 0))
+    n = 200_000
+    points = np.column_stack([rng.uniform(-0.2, 0.2, (n, 2)), np.full(n, 2.0)])
+    normals = np.tile([0.0, 0.0, -1.0], (n, 1))
+    radiance = rng.uniform(0.0, 50.0, (n, 3)) ** 2 / 50.0  # HDR: most dim, a few bright
+
+    def buffer(order):
+        return splat(CAMERA, pose, GridSamples(device_arrays.points(points[order]), device_arrays.vectors(normals[order]),
+                                               device_arrays.vectors(radiance[order]), 0.005))
+
+    first, second = buffer(np.arange(n)), buffer(rng.permutation(n))
+    np.testing.assert_array_equal(first.radiance, second.radiance)
+    np.testing.assert_array_equal(first.normal, second.normal)
+    pixels, _ = CAMERA.project(points)
+    index = np.round(pixels[:, 1]).astype(int) * 160 + np.round(pixels[:, 0]).astype(int)
+    counts = np.bincount(index, minlength=160 * 120)
+    mean = np.stack([np.bincount(index, radiance[:, c], minlength=160 * 120) for c in range(3)], axis=1)
+    seen = counts > 0
+    np.testing.assert_allclose(first.radiance.reshape(-1, 3)[seen], (mean[seen] / counts[seen, None]), rtol=1e-6)
+
+
 def test_grid_samples_follow_changes_in_either_order(rng):
     """The compacted samples are cached, but an addition or removal shows in them; spatial
     ordering permutes the same samples so that each ORDER_CELL cell's are contiguous."""

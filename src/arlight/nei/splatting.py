@@ -48,6 +48,8 @@ class SplatBuffer:
         return SplatBuffer(values[..., 0], normal, values[..., 4:7], near)
 
 
+FIXED_POINT = float(1 << 26)
+"""Units per 1 of the splat's sums: 1.5e-8 steps, and sums up to 1.4e11 in an int64."""
 MAX_FOOTPRINT = 8  # pixels: the largest half-width of a sample's square footprint
 FOOTPRINT_DEPTH = 2.0  # cells: a footprint hides only samples this far behind its sample
 
@@ -76,13 +78,16 @@ def splat(camera: PinholeCamera, world_from_camera: np.ndarray, samples: GridSam
     if footprints:
         _splat_footprints(nearest, camera, world_from_camera, positions, samples.cell_size)
     front = inside & (z <= dr.gather(mi.Float, nearest, pixel, inside) * (1.0 + depth_tolerance))
-    sums = dr.zeros(mi.Float, h * w * 7)
+    # summed in fixed point: integer adds give the same sums in any order, the threads' float
+    # adds did not (the same capture reconstructed twice differed in the radiance's last bits
+    # from its 6th frame on, and the caches keyed by the cloud's hash missed)
+    sums = dr.zeros(mi.Int64, h * w * 7)
     base = pixel * 7
     for channel, value in enumerate((mi.Float(1.0), normals.x, normals.y, normals.z,
                                      radiance.x, radiance.y, radiance.z)):
-        dr.scatter_reduce(dr.ReduceOp.Add, sums, value, base + channel, front)
+        dr.scatter_reduce(dr.ReduceOp.Add, sums, mi.Int64(dr.round(value * FIXED_POINT)), base + channel, front)
     dr.eval(nearest, sums)
-    sums = np.asarray(sums).reshape(h, w, 7)
+    sums = np.asarray(sums).reshape(h, w, 7) / FIXED_POINT
     nearest = np.asarray(nearest).reshape(h, w)
     count = sums[..., 0]
     coverage = count > 0
