@@ -496,7 +496,7 @@ def test_an_object_lit_by_lights_sampled_apart_reflects_what_the_whole_furnace_g
     from arlight.nei.light_sources import DeviceLights, SampledLights
 
     lights, full, hidden, _ = split_furnace()
-    sampled = SampledLights(DeviceLights(lights), 16, hidden, full)
+    sampled = SampledLights(DeviceLights(lights), hidden, full)
     centre = np.array([2.0, 0.6, 2.5])
     obj = VirtualObject(sphere_mesh(0.2), centre - [0, 0.2, 0], material=material)
     pixels = 8000
@@ -515,7 +515,7 @@ def test_the_objects_bounce_with_lights_sampled_apart_is_shaded_by_its_own_body(
     from arlight.nei.light_sources import DeviceLights, SampledLights
 
     lights, full, hidden, _ = split_furnace()
-    sampled = SampledLights(DeviceLights(lights), 1, hidden, full)
+    sampled = SampledLights(DeviceLights(lights), hidden, full)
     obj, bottom, centre, view_factor = parallel_plates()
     # one light a lane drawn by power over the whole room is a noisy estimate of a point's
     # irradiance: about 0.6 relative standard deviation a lane

@@ -63,7 +63,7 @@ class AugmentSettings:
     acquisition: the G-buffer size and the colour compensation; light_samples: shadow rays per
     pixel to the bright lights extracted from the cloud, for the differential background and
     for material estimation (:mod:`arlight.nei.light_sources`; 0: none, all light comes through
-    the cones, as in the thesis); light_threshold: the luminance (reference space) above which a
+    the cones, as in the thesis; the object draws one light for each of its BRDF samples); light_threshold: the luminance (reference space) above which a
     sample's excess is such a light (None: the module's default); recover_lights: scale the
     cloud's clipped lights by the gains :func:`arlight.nei.clipped_lights.recover_clipped_lights`
     fits to the room's shading (False: as captured, lower bounds); glossy_surfaces: fit the real
@@ -144,8 +144,7 @@ class Augmenter:
                 # shadow ray (EM's distances are the centre's; VCT's rays stop in their own surface)
                 self.visibility = self.material_environment if settings.method != "vct" else ImpostorTracer(
                     DistanceImpostor.build(self.pipeline.grid, obj.centre, settings.impostor_resolution))
-                self.object_lights = SampledLights(self.lights, settings.light_samples, self.hidden_environment,
-                                                   self.visibility)
+                self.object_lights = SampledLights(self.lights, self.hidden_environment, self.visibility)
         self._rays = self.gcamera.unproject(pixel_grid(self.gcamera.width, self.gcamera.height))
 
     def fit_gloss(self, capture, cache: Path | None = None, settings: GlossSettings = GlossSettings(),

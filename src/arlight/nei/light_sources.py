@@ -140,12 +140,11 @@ class DeviceLights:
 
 @dataclass
 class SampledLights:
-    """Lights sampled apart for the virtual object: ``lights``, drawn ``samples`` times a pixel
-    of it; ``unlit``, the environment without them (what its cones read); ``visibility`` (DIT or
-    VCT: its distance along a ray) finds the real surfaces that hide a light."""
+    """Lights sampled apart for the virtual object: ``lights``, drawn by power; ``unlit``, the
+    environment without them (what its cones read); ``visibility`` (DIT or VCT: its distance
+    along a ray) finds the real surfaces that hide a light."""
 
     lights: DeviceLights
-    samples: int
     unlit: object
     visibility: object
 
