@@ -115,6 +115,18 @@ class AcquisitionPipeline:
         self.timer = timer or StepTimer()
         self.last_corrected: np.ndarray | None = None  # the latest frame in reference space, G-buffer size
 
+    @classmethod
+    def against(cls, cloud, camera: PinholeCamera, settings: AcquisitionSettings = AcquisitionSettings(),
+                timer: StepTimer | None = None) -> "AcquisitionPipeline":
+        """A pipeline that compensates frames against the fixed ``cloud`` (a reconstruction's,
+        reference space; :meth:`compensate` only): its samples splat spatially ordered, and C
+        starts from the identity."""
+        pipeline = cls(camera, settings, timer)
+        pipeline.grid = HashGrid.from_cloud(cloud, cell_size=settings.cell_size)
+        pipeline.spatially_ordered = True  # the cloud stays as it is
+        pipeline.compensator.start_from(np.eye(3))
+        return pipeline
+
     def _samples(self, frame: Frame) -> tuple[PinholeCamera, np.ndarray, NormalSettings]:
         """Depth samples (x, y, depth) and the camera and neighbourhood they are expressed in."""
         if frame.sparse_depth is not None:

@@ -126,10 +126,7 @@ class Augmenter:
                 cloud, self.recovery = (recover_clipped_lights(cloud) if recovery_cache is None
                                         else cached_recovery(cloud, recovery_cache))
         self.cloud, self.gloss = cloud, gloss
-        self.pipeline = AcquisitionPipeline(camera, settings.acquisition, self.timer)
-        self.pipeline.grid = HashGrid.from_cloud(cloud, cell_size=settings.acquisition.cell_size)
-        self.pipeline.spatially_ordered = True  # the cloud stays as it is
-        self.pipeline.compensator.start_from(np.eye(3))
+        self.pipeline = AcquisitionPipeline.against(cloud, camera, settings.acquisition, self.timer)
         self.gcamera = self.pipeline.gcamera
         with self.timer.step("build_representation"):
             self.environment, self.material_environment = self._representation(self.pipeline.grid, cloud)

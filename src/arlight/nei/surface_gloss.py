@@ -13,11 +13,13 @@ reference space against the reconstruction as the augmentation does, each surfac
 ``cell`` metres gathers its observations of luminance L and S; within a cell L_d is one value, so
 k_s is the slope of L on S: cov(L, S) / var(S). One cell holds too few views to tell, so the
 covariance sums are pooled over the cells within ``radius`` whose normals agree; a cell keeps its
-k_s where it exceeds ``significance`` standard errors of that slope, and is matte (0) elsewhere.
+k_s where a t-test of that slope, clustered by frame, rejects 0 (:func:`fit_gloss`), and is
+matte (0) elsewhere. With ``fresnel`` S is weighted by the coat's Fresnel curve
+(:func:`fresnel_shape`) and k_s is its value at normal incidence.
 
-On the simulated office (30 frames, VCT of the recovered cloud, aperture 0.07 sr) a probe of this
-regression gave the glossy table top k_s 0.0291 +- 0.0005 (0.0301 from the simulator's true
-radiance), the matte floor 0.0012 +- 0.0011 and the rug 0.0015 +- 0.0005.
+On the simulated office (30 frames, aperture 0.07 sr) this finds 21 % of the table top's cells
+glossy, median k_s 0.017 (its coat's is 0.5 x 0.04 = 0.019), and 3.4 % of the matte floor's,
+faint ones (docs/rendering.md).
 """
 
 from __future__ import annotations
@@ -36,12 +38,12 @@ from scipy.spatial import cKDTree
 from arlight.capture.frame import Capture, FrameError
 from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
+from arlight.core.cameras import pixel_grid
 from arlight.core.colour import luminance
 from arlight.core.pointcloud_io import PointCloud
 from arlight.core.pose import transform_directions
 from arlight.nei.acquisition import AcquisitionPipeline, AcquisitionSettings, clipped_near
 from arlight.nei.cone_tracing import VoxelConeTracer
-from arlight.nei.hash_grid import HashGrid
 from arlight.nei.scene_volume import SceneVolume
 from arlight.nei.surface_sampling import below_horizon
 
@@ -193,29 +195,29 @@ def fit_gloss(observations: GlossObservations, settings: GlossSettings = GlossSe
     shape = (count, len(frame_ids))
     cross = scipy.sparse.csr_matrix((d_s * d_l, (unit_cell, unit_frame)), shape=shape)
     spread = scipy.sparse.csr_matrix((d_s * d_s, (unit_cell, unit_frame)), shape=shape)
-    slope, glossy = pooled_slope(centre, normal, cross, spread, s.radius, s.false_alarm, s)
+    slope, glossy = pooled_slope(centre, normal, cross, spread, s)
     specular = np.where(glossy, np.clip(slope, 0.0, s.max_specular), 0.0).astype(np.float32)
     return SurfaceGloss(s.cell, s.aperture, keys, specular, frames, s.fresnel)
 
 
-def pooled_slope(centre: np.ndarray, normal: np.ndarray, cross, spread, radius: float, false_alarm: float,
+def pooled_slope(centre: np.ndarray, normal: np.ndarray, cross, spread,
                  settings: GlossSettings) -> tuple[np.ndarray, np.ndarray]:
     """The slope of L on S of C cells (centres (C, 3), normals (C, 3), any length), pooled over the
-    cells within ``radius`` whose normals agree, from each cell's sums per frame of the
+    cells within ``settings.radius`` whose normals agree, from each cell's sums per frame of the
     deviations' products (cross: d_s d_l, spread: d_s^2; sparse (C, F)); and whether it passes
-    the t-test clustered by frame at the level ``false_alarm``. (C,) float and bool."""
+    the t-test clustered by frame at ``settings.false_alarm``. (C,) float and bool."""
     from scipy.stats import t as student_t
 
     s = settings
     normal = normal / np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
-    pool = neighbourhoods(centre, normal, radius, s.normal_agreement)
+    pool = neighbourhoods(centre, normal, s.radius, s.normal_agreement)
     cross, spread = (pool @ cross).toarray(), (pool @ spread).toarray()
     sxy, sxx = cross.sum(axis=1), spread.sum(axis=1)
     slope = np.where(sxx > 0, sxy / np.maximum(sxx, 1e-30), 0.0)
     clusters = (spread > 0).sum(axis=1)
     score = cross - slope[:, None] * spread  # per frame: sum of d_s times the residual
     error = np.sqrt((score**2).sum(axis=1) * clusters / np.maximum(clusters - 1, 1)) / np.maximum(sxx, 1e-30)
-    critical = student_t.ppf(1.0 - false_alarm, np.maximum(clusters - 1, 1))
+    critical = student_t.ppf(1.0 - s.false_alarm, np.maximum(clusters - 1, 1))
     return slope, (clusters >= s.least_views) & (sxx > 0) & (slope > critical * error)
 
 
@@ -261,14 +263,9 @@ class GlossObserver:
     def __init__(self, cloud: PointCloud, camera, acquisition: AcquisitionSettings = AcquisitionSettings(),
                  settings: GlossSettings = GlossSettings()) -> None:
         self.settings = settings
-        self.pipeline = AcquisitionPipeline(camera, acquisition)
-        self.pipeline.grid = HashGrid.from_cloud(cloud, cell_size=acquisition.cell_size)
-        self.pipeline.spatially_ordered = True
-        self.pipeline.compensator.start_from(np.eye(3))
+        self.pipeline = AcquisitionPipeline.against(cloud, camera, acquisition)
         self.tracer = VoxelConeTracer(SceneVolume.build(cloud, settings.volume_resolution))
         gcamera = self.pipeline.gcamera
-        from arlight.core.cameras import pixel_grid
-
         self._rays = gcamera.unproject(pixel_grid(gcamera.width, gcamera.height))
         self.parts: list[tuple[np.ndarray, ...]] = []
 
