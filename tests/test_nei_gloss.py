@@ -136,6 +136,23 @@ def test_a_black_sphere_in_the_mirror_cone_hides_its_solid_angle_of_the_reflecti
     assert np.abs(away).max() == 0.0
 
 
+def test_a_frame_that_cannot_be_read_is_skipped_and_counted(tmp_path):
+    from arlight.capture import open_capture
+    from arlight.capture.arlight_format import write_arlight
+    from arlight.nei.surface_gloss import surface_gloss
+    from capture_fixtures import synthetic_frames
+
+    frames = synthetic_frames(4)
+    write_arlight(tmp_path / "cap", frames)
+    (tmp_path / "cap" / "colour" / "000002.png").write_bytes(b"")
+    rng = np.random.default_rng(0)
+    positions = np.column_stack([rng.uniform(-1, 1, (2000, 2)), np.full(2000, 1.0)]).astype(np.float32)
+    cloud = PointCloud(positions, np.tile(np.float32([0, 0, -1]), (2000, 1)), np.full((2000, 3), 0.3, np.float32),
+                       np.ones(2000, np.float32))
+    fitted = surface_gloss(cloud, open_capture(tmp_path / "cap")).to_json()
+    assert fitted["skipped_frames"] == 1 and fitted["frames"] <= 3
+
+
 def test_the_gloss_is_fitted_once_per_cloud_and_frames_and_kept(tmp_path, monkeypatch):
     from arlight.nei import surface_gloss as module
 
@@ -143,7 +160,7 @@ def test_the_gloss_is_fitted_once_per_cloud_and_frames_and_kept(tmp_path, monkey
     cloud = PointCloud(rng.uniform(size=(50, 3)).astype(np.float32), np.tile(np.float32([0, 1, 0]), (50, 1)),
                        rng.uniform(size=(50, 3)).astype(np.float32), np.ones(50, np.float32))
     capture = SimpleNamespace(sources=[SimpleNamespace(colour_path=tmp_path / f"{i}.png") for i in range(4)])
-    fitted = SurfaceGloss(0.03, 0.07, np.array([1, 5, 9], np.int64), np.float32([0.0, 0.02, 0.04]), 4, True)
+    fitted = SurfaceGloss(0.03, 0.07, np.array([1, 5, 9], np.int64), np.float32([0.0, 0.02, 0.04]), 4, True, 1)
     calls = []
     monkeypatch.setattr(module, "surface_gloss", lambda *args, **kwargs: calls.append(1) or fitted)
     cache = tmp_path / "surface_gloss.npz"
@@ -152,7 +169,7 @@ def test_the_gloss_is_fitted_once_per_cloud_and_frames_and_kept(tmp_path, monkey
     assert len(calls) == 1
     np.testing.assert_array_equal(again.keys, fitted.keys)
     np.testing.assert_array_equal(again.specular, fitted.specular)
-    assert (again.aperture, again.frames, again.fresnel) == (0.07, 4, True)
+    assert (again.aperture, again.frames, again.fresnel, again.skipped) == (0.07, 4, True, 1)
     # other frames, another cloud, or a file that is not an archive: fitted again
     module.cached_gloss(cloud, SimpleNamespace(sources=capture.sources[:3]), cache)
     brighter = PointCloud(cloud.positions, cloud.normals, cloud.radiance * 2, cloud.confidence)

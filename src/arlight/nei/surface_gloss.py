@@ -24,6 +24,7 @@ faint ones (docs/rendering.md).
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import logging
@@ -106,7 +107,8 @@ class SurfaceGloss:
     """k_s per surface cell: keys (C,) int64 sorted (:func:`cell_keys` of edge ``cell`` metres),
     specular (C,) float32 in [0, 1] (0: matte); aperture: the mirror cone's solid angle (sr) the
     k_s were fitted with (render with the same); frames: how many frames they were fitted to;
-    fresnel: k_s is at normal incidence and grows towards grazing views (:func:`fresnel_shape`)."""
+    fresnel: k_s is at normal incidence and grows towards grazing views (:func:`fresnel_shape`);
+    skipped: frames that could not be read."""
 
     cell: float
     aperture: float
@@ -114,6 +116,7 @@ class SurfaceGloss:
     specular: np.ndarray
     frames: int = 0
     fresnel: bool = False
+    skipped: int = 0
 
     def at(self, positions: np.ndarray, facing: np.ndarray | None = None) -> np.ndarray:
         """k_s (P,) at points ``positions`` (P, 3), metres, seen from views at the cosines
@@ -127,9 +130,11 @@ class SurfaceGloss:
         return specular * fresnel_shape(facing) if self.fresnel else specular
 
     def to_json(self) -> dict:
-        """What was fitted: cells, glossy cells, their median and 90th percentile of k_s."""
+        """What was fitted: frames used and skipped, cells, glossy cells, their median and 90th
+        percentile of k_s, the aperture."""
         glossy = self.specular[self.specular > 0]
-        return {"frames": self.frames, "cells": int(len(self.keys)), "glossy_cells": int(len(glossy)),
+        return {"frames": self.frames, "skipped_frames": self.skipped, "cells": int(len(self.keys)),
+                "glossy_cells": int(len(glossy)),
                 "median_specular": float(np.median(glossy)) if len(glossy) else 0.0,
                 "p90_specular": float(np.percentile(glossy, 90)) if len(glossy) else 0.0,
                 "aperture_sr": self.aperture}
@@ -337,7 +342,7 @@ def surface_gloss(cloud: PointCloud, capture: Capture, acquisition: AcquisitionS
         used += observer.add(frame) > 0
     if skipped:
         log.warning("gloss fit: %d frames could not be read: %s", len(skipped), skipped)
-    gloss = fit_gloss(observer.observations(), settings, used)
+    gloss = dataclasses.replace(fit_gloss(observer.observations(), settings, used), skipped=len(skipped))
     log.info("surface gloss from %d frames: %s", used, gloss.to_json())
     return gloss
 
@@ -359,14 +364,15 @@ def cached_gloss(cloud: PointCloud, capture: Capture, cache: Path,
         with np.load(cache, allow_pickle=False) as stored:
             if str(stored["key"]) == key:
                 return SurfaceGloss(float(stored["cell"]), float(stored["aperture"]), stored["keys"].astype(np.int64),
-                                    stored["specular"].astype(np.float32), int(stored["frames"]), bool(stored["fresnel"]))
+                                    stored["specular"].astype(np.float32), int(stored["frames"]), bool(stored["fresnel"]),
+                                    int(stored["skipped"]))
     except (OSError, ValueError, KeyError):
         pass  # no cache yet, or not one of ours: fit
     gloss = surface_gloss(cloud, capture, acquisition, settings, on_frame)
     try:
         with open(cache, "wb") as out:
             np.savez(out, key=key, cell=gloss.cell, aperture=gloss.aperture, keys=gloss.keys,
-                     specular=gloss.specular, frames=gloss.frames, fresnel=gloss.fresnel)
+                     specular=gloss.specular, frames=gloss.frames, fresnel=gloss.fresnel, skipped=gloss.skipped)
     except OSError as error:
         log.warning("could not keep the surfaces' gloss in %s: %s", cache, error)
     return gloss
