@@ -68,7 +68,7 @@ class GlossSettings:
     radius: float = 0.15
     normal_agreement: float = 0.9
     aperture: float = 0.07
-    frames: int = 30
+    frames: int = 60
     least_views: int = 3
     tolerance: float = 0.15
     max_specular: float = 0.2
