@@ -17,9 +17,9 @@ k_s where a t-test of that slope, clustered by frame, rejects 0 (:func:`fit_glos
 matte (0) elsewhere. With ``fresnel`` S is weighted by the coat's Fresnel curve
 (:func:`fresnel_shape`) and k_s is its value at normal incidence.
 
-On the simulated office (30 frames, aperture 0.07 sr) this finds 21 % of the table top's cells
-glossy, median k_s 0.017 (its coat's is 0.5 x 0.04 = 0.019), and 3.4 % of the matte floor's,
-faint ones (docs/rendering.md).
+On the simulated office (60 frames, aperture 0.07 sr) this finds 54 % of the table top glossy,
+median k_s 0.018 (its coat's is 0.5 x 0.04 = 0.019), and 5 % of the matte floor, faint ones
+(docs/rendering.md).
 """
 
 from __future__ import annotations
@@ -165,9 +165,10 @@ def fit_gloss(observations: GlossObservations, settings: GlossSettings = GlossSe
     a t-test with the frames as its degrees of freedom says it is not 0 at ``false_alarm``.
 
     Tried and not kept: cells without a significant neighbourhood taking the slope of coarser
-    cells (6 and 12 cm, pooled over 30 and 60 cm, each tested at false_alarm / 4^level). The
-    office's table top went from 21 to 29 % glossy, its floor from 3 to 6 % (the demo's 6 to
-    13 %), and the difference images changed by less than the seeds move them."""
+    cells (6 and 12 cm, pooled over 30 and 60 cm, each tested at false_alarm / 4^level). With 30
+    frames the office's table top went from 21 to 29 % glossy, its floor from 3 to 6 % (the
+    demo's 6 to 13 %), and the difference images changed by less than the seeds move them;
+    fitting 60 frames instead of 30 took the table top to 54 %."""
     s = settings
     if len(observations.keys) == 0:  # no frame could be compensated: nothing is known to be glossy
         return SurfaceGloss(s.cell, s.aperture, np.zeros(0, np.int64), np.zeros(0, np.float32), frames, s.fresnel)
