@@ -38,8 +38,8 @@ def augment_capture(reconstruction: StoredReconstruction, obj: VirtualObject, se
     timing figures list the indices asked for that the capture does not hold
     (``frames_not_in_capture``). With ``settings.glossy_surfaces`` the real surfaces' gloss is
     first fitted to the capture (``on_gloss_frame`` is called for each frame it reads) and kept
-    beside the reconstruction with the clipped lights' gains. Returns the timing figures and the augmenter (its timer and
-    representation)."""
+    beside the reconstruction with the clipped lights' gains. Returns the timing figures and the
+    augmenter (its timer and representation)."""
     capture = capture or open_capture(reconstruction.capture, reconstruction.format)
     present, missing = requested_frames(capture, frames)
     chosen = set(present)

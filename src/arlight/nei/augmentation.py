@@ -63,10 +63,11 @@ class AugmentSettings:
     acquisition: the G-buffer size and the colour compensation; light_samples: shadow rays per
     pixel to the bright lights extracted from the cloud, for the differential background and
     for material estimation (:mod:`arlight.nei.light_sources`; 0: none, all light comes through
-    the cones, as in the thesis; the object draws one light for each of its BRDF samples); light_threshold: the luminance (reference space) above which a
-    sample's excess is such a light (None: the module's default); recover_lights: scale the
-    cloud's clipped lights by the gains :func:`arlight.nei.clipped_lights.recover_clipped_lights`
-    fits to the room's shading (False: as captured, lower bounds); glossy_surfaces: fit the real
+    the cones, as in the thesis; the object draws one light for each of its BRDF samples);
+    light_threshold: the luminance (reference space) above which a sample's excess is such a
+    light (None: the module's default); recover_lights: scale the cloud's clipped lights by the
+    gains :func:`arlight.nei.clipped_lights.recover_clipped_lights` fits to the room's shading
+    (False: as captured, lower bounds); glossy_surfaces: fit the real
     surfaces' gloss to the capture (:meth:`Augmenter.fit_gloss`, which
     :func:`arlight.nei.augment_capture.augment_capture` calls; False: all Lambertian, as in the
     thesis); gloss_samples: rays per glossy pixel into its mirror cone for the object's reflection
@@ -222,10 +223,10 @@ class Augmenter:
                 direct = None if self.lights is None else light_irradiance(
                     at, facing, self.lights, self.visibility, s.light_samples, base + 5, s.offset)
                 seen = rows.take(observed, changed)
-                glossy = np.flatnonzero(specular[affected] > 0)
-                if len(glossy):  # the reflection is not albedo
-                    seen[glossy] -= specular[affected][glossy, None] * mirror_radiance(
-                        at[glossy], facing[glossy], rows.take(towards_eye, changed[glossy]), self.environment,
+                shiny = np.flatnonzero(specular[affected] > 0)
+                if len(shiny):  # the reflection is not albedo
+                    seen[shiny] -= specular[affected][shiny, None] * mirror_radiance(
+                        at[shiny], facing[shiny], rows.take(towards_eye, changed[shiny]), self.environment,
                         self.gloss.aperture, s.offset)
                 rows.put(rho, affected, estimate_reflectance(at, facing, seen, self.material_environment,
                                                              q.material_samples, base + 2, s.offset, direct))

@@ -1,7 +1,8 @@
 """The real surfaces' glossy reflection (beyond the thesis's Lambertian eq. 7.6 to 7.8), with the
 k_s per surface that :mod:`arlight.nei.surface_gloss` fits to the capture: a point seen from the
 view direction v reflects L_d + k_s S(r), S(r) the mean radiance in the cone of ``aperture``
-steradians about the mirror direction r.
+steradians about the mirror direction r (k_s here is per pixel: the fit's value times its
+Fresnel curve at the pixel's view).
 
 - Material estimation takes k_s S out of the observed radiance before it divides by the
   irradiance (:func:`mirror_radiance`): the reflection of a bright window is not albedo.

@@ -302,16 +302,16 @@ class GlossObserver:
         w = device_arrays.vectors(mirror)
         cone = below_horizon(n, w, dr.full(mi.Float, s.aperture, len(pick)), self.tracer.horizon)
         seen = self.tracer.query(device_arrays.points(positions) + n * s.offset, w, cone).radiance
-        self.parts.append((np.full(len(pick), frame.index, np.int64), cell_keys(positions, s.cell), luminance(corrected.reshape(-1, 3)[pick]),
-                           luminance(device_arrays.host(seen)), np.einsum("ij,ij->i", views, normals), positions,
-                           normals))
+        self.parts.append((np.full(len(pick), frame.index, np.int64), cell_keys(positions, s.cell),
+                           luminance(corrected.reshape(-1, 3)[pick]), luminance(device_arrays.host(seen)),
+                           np.einsum("ij,ij->i", views, normals), positions, normals))
         return len(pick)
 
     def observations(self) -> GlossObservations:
         """Everything :meth:`add` gathered."""
         if not self.parts:
-            return GlossObservations(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(0),
-                                     np.zeros((0, 3)), np.zeros((0, 3)))
+            return GlossObservations(np.zeros(0, np.int64), np.zeros(0, np.int64), *(np.zeros(0),) * 3,
+                                     *(np.zeros((0, 3)),) * 2)
         return GlossObservations(*(np.concatenate(column) for column in zip(*self.parts)))
 
 
