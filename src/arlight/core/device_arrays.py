@@ -60,6 +60,28 @@ def floats(array: np.ndarray):
     return _owned(np.asarray(array))
 
 
+FIXED_POINT = float(1 << 26)
+"""Units per 1 of :func:`exact_sums`: 1.5e-8 steps, and sums up to 1.4e11 in an int64."""
+
+
+def exact_sums(values, index, active, slots: int) -> np.ndarray:
+    """Sums ``(slots, V)`` (float64) of V per-lane values (mi.Float each) into the slots ``index``
+    (mi.UInt32, one per lane) of the ``active`` lanes, the same in any order: each value is
+    rounded to 1 / FIXED_POINT and added as an int64. The threads' float adds gave sums that
+    differed in their last bits from run to run (the same capture reconstructed twice differed
+    from its 6th frame on, and the caches keyed by the cloud's hash missed)."""
+    mi = mitsuba()
+    import drjit as dr
+
+    count = len(values)
+    sums = dr.zeros(mi.Int64, slots * count)
+    base = index * count
+    for k, value in enumerate(values):
+        dr.scatter_reduce(dr.ReduceOp.Add, sums, mi.Int64(dr.round(value * FIXED_POINT)), base + k, active)
+    dr.eval(sums)
+    return np.asarray(sums).reshape(slots, count) / FIXED_POINT
+
+
 def host(value, dtype=np.float64) -> np.ndarray:
     """A Dr.Jit array back on the host: (N, 3) for 3-vectors and colours, (N,) for scalars.
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from arlight.core import device_arrays
 from arlight.dnfi.atlas import RadianceAtlas
 
 SHIFT = 15  # float32 bits dropped: 2^(32 - 15) bins
@@ -49,17 +50,15 @@ def intensity_threshold(intensity: np.ndarray, tau: float) -> float:
 
 def device_thresholds(intensity, tau: float) -> np.ndarray:
     """:func:`intensity_threshold` of each channel of a device colour (mi.Color3f, one lane per
-    texel): (3,) float. The three histograms are one scatter each; only they come back."""
+    texel): (3,) float. The three histograms are one scatter each (exact sums: the same in any
+    order); only they come back."""
     import drjit as dr
 
     from arlight.core.backend import mitsuba
 
     mi = mitsuba()
-    sums = dr.zeros(mi.Float, 3 * BINS)
-    for c in range(3):
-        key = dr.reinterpret_array(mi.UInt32, intensity[c]) >> SHIFT
-        dr.scatter_reduce(dr.ReduceOp.Add, sums, intensity[c], key + c * BINS, intensity[c] > 0)
-    histograms = np.asarray(sums).reshape(3, BINS)
+    histograms = np.stack([device_arrays.exact_sums((intensity[c],), dr.reinterpret_array(mi.UInt32, intensity[c]) >> SHIFT,
+                                                    intensity[c] > 0, BINS)[:, 0] for c in range(3)])
     return np.array([threshold_from_histogram(histograms[c], tau) for c in range(3)])
 
 

@@ -179,10 +179,7 @@ class ValExtractor:
         lit = weight > 0
         values = [intensity[0], intensity[1], intensity[2], self._area,
                   *[n * self._area for n in self._normal], *[p * weight for p in self._position], weight]
-        sums = dr.zeros(mi.Float, len(centres) * SUMS)
-        for q, value in enumerate(values):
-            dr.scatter_reduce(dr.ReduceOp.Add, sums, value, label * SUMS + q, lit)
-        return np.asarray(sums, np.float64).reshape(len(centres), SUMS)
+        return device_arrays.exact_sums(values, label, lit, len(centres))  # the same in any order
 
     @staticmethod
     def _lights(sums: np.ndarray) -> LightModel:

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
 from arlight.core.cameras import PinholeCamera
 from arlight.nei.device_projection import project_to_columns_rows, project_to_pixels
@@ -48,8 +49,6 @@ class SplatBuffer:
         return SplatBuffer(values[..., 0], normal, values[..., 4:7], near)
 
 
-FIXED_POINT = float(1 << 26)
-"""Units per 1 of the splat's sums: 1.5e-8 steps, and sums up to 1.4e11 in an int64."""
 MAX_FOOTPRINT = 8  # pixels: the largest half-width of a sample's square footprint
 FOOTPRINT_DEPTH = 2.0  # cells: a footprint hides only samples this far behind its sample
 
@@ -78,16 +77,9 @@ def splat(camera: PinholeCamera, world_from_camera: np.ndarray, samples: GridSam
     if footprints:
         _splat_footprints(nearest, camera, world_from_camera, positions, samples.cell_size)
     front = inside & (z <= dr.gather(mi.Float, nearest, pixel, inside) * (1.0 + depth_tolerance))
-    # summed in fixed point: integer adds give the same sums in any order, the threads' float
-    # adds did not (the same capture reconstructed twice differed in the radiance's last bits
-    # from its 6th frame on, and the caches keyed by the cloud's hash missed)
-    sums = dr.zeros(mi.Int64, h * w * 7)
-    base = pixel * 7
-    for channel, value in enumerate((mi.Float(1.0), normals.x, normals.y, normals.z,
-                                     radiance.x, radiance.y, radiance.z)):
-        dr.scatter_reduce(dr.ReduceOp.Add, sums, mi.Int64(dr.round(value * FIXED_POINT)), base + channel, front)
-    dr.eval(nearest, sums)
-    sums = np.asarray(sums).reshape(h, w, 7) / FIXED_POINT
+    # summed in fixed point: the same sums in any order (device_arrays.exact_sums)
+    sums = device_arrays.exact_sums((mi.Float(1.0), normals.x, normals.y, normals.z, radiance.x, radiance.y,
+                                     radiance.z), pixel, front, h * w).reshape(h, w, 7)
     nearest = np.asarray(nearest).reshape(h, w)
     count = sums[..., 0]
     coverage = count > 0
