@@ -63,6 +63,12 @@ def test_the_fit_finds_the_glossy_patch_and_leaves_the_matte_one_matte(fresnel):
     assert k[~glossy].mean() < 0.01 * k_true
     # read back where nothing was fitted: matte
     assert gloss.at(np.array([[10.0, 10.0, 10.0]]), np.ones(1))[0] == 0.0
+    if fresnel:  # grazing views reflect more, and the curve needs them
+        shiny = centres[np.flatnonzero(k > 0)[:1]]
+        np.testing.assert_allclose(gloss.at(shiny, np.zeros(1)), gloss.at(shiny, np.ones(1)) / DIELECTRIC_F0)
+        assert gloss.at(shiny, np.zeros(1))[0] > 0.5
+        with pytest.raises(ValueError, match="view cosines"):
+            gloss.at(shiny)
 
 
 def test_frames_whose_error_follows_the_mirror_radiance_do_not_make_a_surface_glossy():

@@ -127,7 +127,11 @@ class SurfaceGloss:
         wanted = cell_keys(positions, self.cell)
         slot = np.minimum(np.searchsorted(self.keys, wanted), len(self.keys) - 1)
         specular = np.where(self.keys[slot] == wanted, self.specular[slot], 0.0).astype(np.float64)
-        return specular * fresnel_shape(facing) if self.fresnel else specular
+        if not self.fresnel:
+            return specular
+        if facing is None:
+            raise ValueError("this gloss follows the Fresnel curve: SurfaceGloss.at needs the view cosines (facing)")
+        return specular * fresnel_shape(facing)
 
     def to_json(self) -> dict:
         """What was fitted: frames used and skipped, cells, glossy cells, their median and 90th
