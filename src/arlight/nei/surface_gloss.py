@@ -120,8 +120,8 @@ class SurfaceGloss:
 
     def at(self, positions: np.ndarray, facing: np.ndarray | None = None) -> np.ndarray:
         """k_s (P,) at points ``positions`` (P, 3), metres, seen from views at the cosines
-        ``facing`` (P,) to their normals (needed where :attr:`fresnel`); 0 in cells nothing was
-        fitted to."""
+        ``facing`` (P,) to their normals (needed where :attr:`fresnel`; the product with the
+        curve at most 1); 0 in cells nothing was fitted to."""
         if len(self.keys) == 0 or len(positions) == 0:
             return np.zeros(len(positions))
         wanted = cell_keys(positions, self.cell)
@@ -131,7 +131,7 @@ class SurfaceGloss:
             return specular
         if facing is None:
             raise ValueError("this gloss follows the Fresnel curve: SurfaceGloss.at needs the view cosines (facing)")
-        return specular * fresnel_shape(facing)
+        return np.minimum(specular * fresnel_shape(facing), 1.0)  # never more than all the light in the cone
 
     def to_json(self) -> dict:
         """What was fitted: frames used and skipped, cells, glossy cells, their median and 90th
