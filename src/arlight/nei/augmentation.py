@@ -29,7 +29,6 @@ from arlight.core.cameras import pixel_grid
 from arlight.core.colour import linear_to_gamma
 from arlight.core.composition import compose_difference
 from arlight.core.pointcloud_io import PointCloud
-from arlight.core.pose import transform_directions
 from arlight.core.timing import StepTimer
 from arlight.nei.acquisition import AcquisitionPipeline, AcquisitionSettings
 from arlight.nei.clipped_lights import LightRecovery, cached_recovery, recover_clipped_lights
@@ -38,7 +37,7 @@ from arlight.nei.cone_tracing import VoxelConeTracer
 from arlight.nei.differential_background import DifferentialPlan
 from arlight.nei.distance_impostor import DistanceImpostor
 from arlight.nei.environment_map import EnvironmentMapQuery
-from arlight.nei.glossy_reflection import glossy_difference, mirror_radiance
+from arlight.nei.glossy_reflection import glossy_difference
 from arlight.nei.hash_grid import HashGrid
 from arlight.nei.impostor_tracing import ImpostorTracer
 from arlight.nei.light_sources import DeviceLights, ExtractedLights, LightShadowPlan, SampledLights, light_irradiance
@@ -46,7 +45,7 @@ from arlight.nei.material_estimation import estimate_reflectance
 from arlight.nei.object_shading import shade_object
 from arlight.nei.quality import PRESETS, Quality
 from arlight.nei.scene_volume import SceneVolume
-from arlight.nei.surface_gloss import GlossSettings, SurfaceGloss, cached_gloss, surface_gloss
+from arlight.nei.surface_gloss import GlossSettings, SurfaceGloss, cached_gloss, mirror_radiance, surface_gloss
 from arlight.nei.virtual_object import VirtualObject
 
 Method = Literal["em", "dit", "vct"]
@@ -184,12 +183,8 @@ class Augmenter:
         compensation, gbuffer, _, _, corrected = self.pipeline.compensate(frame)
         h, w = gbuffer.depth.shape
         pose = frame.world_from_camera
-        depth = gbuffer.depth.ravel().astype(np.float64)
-        rays = transform_directions(pose, self._rays)
-        positions = pose[:3, 3] + rays * (depth / self._rays[:, 2])[:, None]
-        towards_eye = -rays / np.linalg.norm(rays, axis=1, keepdims=True)
-        normals = gbuffer.normal.reshape(-1, 3).astype(np.float64)
-        normals *= np.where(np.einsum("ij,ij->i", normals, rays) > 0, -1.0, 1.0)[:, None]  # facing the camera
+        depth = gbuffer.depth.ravel()
+        positions, normals, towards_eye = gbuffer.surface(pose, self._rays)
         observed = corrected.reshape(-1, 3)
         rng = np.random.default_rng((frame.index, seed))
         object_sum, coverage_sum = np.zeros((h * w, 3)), np.zeros(h * w)
@@ -206,27 +201,26 @@ class Augmenter:
                                                         q.self_shadow, base, self.object_lights))
                 coverage_sum += mask
             background = np.flatnonzero(~mask & (depth > 0))
+            points, point_normals, point_views = (rows.take(a, background) for a in (positions, normals, towards_eye))
             specular = np.zeros(len(background)) if self.gloss is None else self.gloss.at(
-                rows.take(positions, background), np.einsum("ij,ij->i", rows.take(towards_eye, background),
-                                                            rows.take(normals, background)))
+                points, np.einsum("ij,ij->i", point_views, point_normals))
             with t.step("differential_background"):
-                at, facing = rows.take(positions, background), rows.take(normals, background)
-                plan = DifferentialPlan.draw(at, facing, self.obj.volume, q.differential_samples, q.cache, base + 1,
-                                             s.offset, self.environment.horizon)
+                plan = DifferentialPlan.draw(points, point_normals, self.obj.volume, q.differential_samples, q.cache,
+                                             base + 1, s.offset, self.environment.horizon)
                 shadow_rays = None if self.lights is None else LightShadowPlan.draw(
-                    at, facing, self.lights, self.obj.volume, s.light_samples, base + 4, s.offset)
+                    points, point_normals, self.lights, self.obj.volume, s.light_samples, base + 4, s.offset)
             affected = plan.affected if shadow_rays is None else plan.affected | shadow_rays.affected
             with t.step("material_estimation"):
                 rho = np.zeros((len(background), 3))
                 changed = background[affected]
-                at, facing = rows.take(positions, changed), rows.take(normals, changed)
+                at, facing = rows.take(points, affected), rows.take(point_normals, affected)
                 direct = None if self.lights is None else light_irradiance(
                     at, facing, self.lights, self.visibility, s.light_samples, base + 5, s.offset)
                 seen = rows.take(observed, changed)
                 shiny = np.flatnonzero(specular[affected] > 0)
                 if len(shiny):  # the reflection is not albedo
                     seen[shiny] -= specular[affected][shiny, None] * mirror_radiance(
-                        at[shiny], facing[shiny], rows.take(towards_eye, changed[shiny]), self.environment,
+                        at[shiny], facing[shiny], rows.take(point_views, affected)[shiny], self.environment,
                         self.gloss.aperture, s.offset)
                 rows.put(rho, affected, estimate_reflectance(at, facing, seen, self.material_environment,
                                                              q.material_samples, base + 2, s.offset, direct))
@@ -238,9 +232,8 @@ class Augmenter:
                 glossy = np.flatnonzero(specular > 0)
                 if len(glossy) and s.gloss_samples > 0:
                     rows.add(change, glossy, glossy_difference(
-                        rows.take(positions, background[glossy]), rows.take(normals, background[glossy]),
-                        rows.take(towards_eye, background[glossy]), specular[glossy], self.obj.volume, self.environment,
-                        s.gloss_samples, self.gloss.aperture, base + 6, s.offset, self.object_lights))
+                        points[glossy], point_normals[glossy], point_views[glossy], specular[glossy], self.obj.volume,
+                        self.environment, s.gloss_samples, self.gloss.aperture, base + 6, s.offset, self.object_lights))
                 rows.add(delta_sum, background, change)
                 background_passes[background] += 1
             rows.put(reflectance, changed, rows.take(rho, affected))

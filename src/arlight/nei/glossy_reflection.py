@@ -5,7 +5,7 @@ steradians about the mirror direction r (k_s here is per pixel: the fit's value 
 Fresnel curve at the pixel's view).
 
 - Material estimation takes k_s S out of the observed radiance before it divides by the
-  irradiance (:func:`mirror_radiance`): the reflection of a bright window is not albedo.
+  irradiance (:func:`~arlight.nei.surface_gloss.mirror_radiance`): the reflection of a bright window is not albedo.
 - The differential background adds k_s times what the object changes in that cone
   (:func:`glossy_difference`): rays drawn uniformly in the cone, each traced as the diffuse
   candidates are (:class:`~arlight.nei.differential_background.DifferentialPlan`), so that the
@@ -20,7 +20,6 @@ from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
 from arlight.nei.differential_background import DifferentialPlan
 from arlight.nei.surface_gloss import mirror_directions
-from arlight.nei.surface_sampling import below_horizon
 
 
 def mirror_lobe(mirror, aperture: float, samples: int):
@@ -38,25 +37,6 @@ def mirror_lobe(mirror, aperture: float, samples: int):
         return frame.to_world(local), dr.full(mi.Float, aperture / samples, dr.width(mirror))
 
     return lobe
-
-
-def mirror_radiance(positions: np.ndarray, normals: np.ndarray, views: np.ndarray, environment, aperture: float,
-                    offset: float = 0.01) -> np.ndarray:
-    """S ``(P, 3)`` (reference space): the mean radiance ``environment`` sends to P surface points
-    (positions, unit normals, unit ``views`` towards the eye, ``(P, 3)``) in the cone of
-    ``aperture`` sr about their mirror directions, as :class:`~arlight.nei.surface_gloss.GlossObserver`
-    measured it (narrowed at the horizon where the environment asks for it)."""
-    mi = mitsuba()
-    import drjit as dr
-
-    if len(positions) == 0:
-        return np.zeros((0, 3))
-    n = device_arrays.vectors(normals)
-    w = device_arrays.vectors(mirror_directions(views, normals))
-    cone = dr.full(mi.Float, aperture, len(positions))
-    if environment.horizon is not None:
-        cone = below_horizon(n, w, cone, environment.horizon)
-    return device_arrays.host(environment.query(device_arrays.points(positions) + n * offset, w, cone).radiance)
 
 
 def glossy_difference(positions: np.ndarray, normals: np.ndarray, views: np.ndarray, specular: np.ndarray,

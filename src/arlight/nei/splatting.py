@@ -22,6 +22,7 @@ import numpy as np
 from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
 from arlight.core.cameras import PinholeCamera
+from arlight.core.pose import transform_directions
 from arlight.nei.device_projection import project_to_columns_rows, project_to_pixels
 from arlight.nei.hash_grid import GridSamples
 from arlight.nei.push_pull import push_pull
@@ -47,6 +48,19 @@ class SplatBuffer:
         size = 2 * footprint + 1
         near = cv2.dilate(self.coverage.astype(np.uint8), np.ones((size, size), np.uint8)) > 0
         return SplatBuffer(values[..., 0], normal, values[..., 4:7], near)
+
+    def surface(self, world_from_camera: np.ndarray, camera_rays: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The surface each pixel sees, seen from the camera at ``world_from_camera`` whose pixels
+        look along ``camera_rays`` (H W, 3) (camera space, as :meth:`PinholeCamera.unproject`
+        gives them): world positions (metres), unit normals turned towards the camera and unit
+        directions towards it, (H W, 3) float64 each."""
+        rays = transform_directions(world_from_camera, camera_rays)
+        depth = self.depth.ravel().astype(np.float64)
+        positions = world_from_camera[:3, 3] + rays * (depth / camera_rays[:, 2])[:, None]
+        towards_eye = -rays / np.linalg.norm(rays, axis=1, keepdims=True)
+        normals = self.normal.reshape(-1, 3).astype(np.float64)
+        normals *= np.where(np.einsum("ij,ij->i", normals, rays) > 0, -1.0, 1.0)[:, None]
+        return positions, normals, towards_eye
 
 
 MAX_FOOTPRINT = 8  # pixels: the largest half-width of a sample's square footprint

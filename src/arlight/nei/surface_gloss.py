@@ -42,7 +42,6 @@ from arlight.core.backend import mitsuba
 from arlight.core.cameras import pixel_grid
 from arlight.core.colour import luminance
 from arlight.core.pointcloud_io import PointCloud
-from arlight.core.pose import transform_directions
 from arlight.nei.acquisition import AcquisitionPipeline, AcquisitionSettings, clipped_near
 from arlight.nei.cone_tracing import VoxelConeTracer
 from arlight.nei.scene_volume import SceneVolume
@@ -59,10 +58,13 @@ class GlossSettings:
     """cell: the edge (m) of the cells k_s is fitted per; radius: metres over which the cells'
     regressions are pooled; normal_agreement: the least cosine between the normals of pooled
     cells; aperture: the solid angle (sr) of the mirror cone S averages over; frames: at most this
-    many of the capture's frames, evenly spaced; least_views: the least observations a cell needs;
-    significance: standard errors k_s must exceed; volume_resolution: voxels along the room's
-    longest side of the VCT volume S is looked up in; offset: metres the cones start off the
-    surface."""
+    many of the capture's frames, evenly spaced; least_views: the least frames a cell, and a
+    pooled neighbourhood, must be seen in; tolerance, max_specular: how far an observation may be
+    from its cell's median and still count (:func:`plausible`), max_specular also the largest
+    k_s; false_alarm: the level of the t-test a cell's slope must pass to be glossy;
+    volume_resolution: voxels along the room's longest side of the VCT volume S is looked up in;
+    offset: metres the cones start off the surface; fresnel: S weighted by the coat's Fresnel
+    curve (:func:`fresnel_shape`), k_s then its value at normal incidence."""
 
     cell: float = 0.03
     radius: float = 0.15
@@ -100,6 +102,26 @@ def mirror_directions(views: np.ndarray, normals: np.ndarray) -> np.ndarray:
     """Unit directions (N, 3) towards which ``views`` (N, 3), unit, from the surface to the eye,
     mirror about the unit ``normals`` (N, 3)."""
     return 2.0 * np.einsum("ij,ij->i", views, normals)[:, None] * normals - views
+
+
+def mirror_radiance(positions: np.ndarray, normals: np.ndarray, views: np.ndarray, environment, aperture: float,
+                    offset: float = 0.01) -> np.ndarray:
+    """S ``(P, 3)`` (reference space): the mean radiance ``environment`` sends to P surface points
+    (positions, unit normals, unit ``views`` towards the eye, ``(P, 3)``) in the cone of
+    ``aperture`` sr about their mirror directions (narrowed at the horizon where the environment
+    asks for it): what the fit regresses on (:class:`GlossObserver`) and what rendering takes out
+    of a glossy pixel."""
+    mi = mitsuba()
+    import drjit as dr
+
+    if len(positions) == 0:
+        return np.zeros((0, 3))
+    n = device_arrays.vectors(normals)
+    w = device_arrays.vectors(mirror_directions(views, normals))
+    cone = dr.full(mi.Float, aperture, len(positions))
+    if environment.horizon is not None:
+        cone = below_horizon(n, w, cone, environment.horizon)
+    return device_arrays.host(environment.query(device_arrays.points(positions) + n * offset, w, cone).radiance)
 
 
 @dataclass
@@ -199,8 +221,7 @@ def fit_gloss(observations: GlossObservations, settings: GlossSettings = GlossSe
     def per_cell(values: np.ndarray) -> np.ndarray:
         return np.bincount(cell, values, minlength=count)
 
-    centre = np.stack([per_cell(observations.positions[:, k]) for k in range(3)], axis=1) / per_cell(
-        np.ones(len(cell)))[:, None]
+    centre = np.stack([per_cell(observations.positions[:, k]) for k in range(3)], axis=1) / np.bincount(cell)[:, None]
     normal = np.stack([per_cell(observations.normals[:, k]) for k in range(3)], axis=1)
     shape = (count, len(frame_ids))
     cross = scipy.sparse.csr_matrix((d_s * d_l, (unit_cell, unit_frame)), shape=shape)
@@ -281,33 +302,20 @@ class GlossObserver:
 
     def add(self, frame) -> int:
         """Observe one frame; returns how many pixels it added (0 where its compensation failed)."""
-        import drjit as dr
-
-        mi = mitsuba()
         s = self.settings
         compensation, gbuffer, _, _, corrected = self.pipeline.compensate(frame)
         if compensation.status != "ok":
             return 0
-        pose = frame.world_from_camera
-        depth = gbuffer.depth.ravel().astype(np.float64)
-        rays = transform_directions(pose, self._rays)
         gsize = self.pipeline.settings.gbuffer
-        usable = (depth > 0) & gbuffer.coverage.ravel() & ~clipped_near(frame.colour_ldr, 3, gsize).ravel()
+        usable = (gbuffer.depth.ravel() > 0) & gbuffer.coverage.ravel() & ~clipped_near(frame.colour_ldr, 3,
+                                                                                           gsize).ravel()
         pick = np.flatnonzero(usable)
         if len(pick) == 0:
             return 0
-        rays = rays[pick]
-        positions = pose[:3, 3] + rays * (depth[pick] / self._rays[pick, 2])[:, None]
-        views = -rays / np.linalg.norm(rays, axis=1, keepdims=True)
-        normals = gbuffer.normal.reshape(-1, 3)[pick].astype(np.float64)
-        normals *= np.where(np.einsum("ij,ij->i", normals, views) < 0, -1.0, 1.0)[:, None]
-        mirror = mirror_directions(views, normals)
-        n = device_arrays.vectors(normals)
-        w = device_arrays.vectors(mirror)
-        cone = below_horizon(n, w, dr.full(mi.Float, s.aperture, len(pick)), self.tracer.horizon)
-        seen = self.tracer.query(device_arrays.points(positions) + n * s.offset, w, cone).radiance
+        positions, normals, views = (a[pick] for a in gbuffer.surface(frame.world_from_camera, self._rays))
+        seen = mirror_radiance(positions, normals, views, self.tracer, s.aperture, s.offset)
         self.parts.append((np.full(len(pick), frame.index, np.int64), cell_keys(positions, s.cell),
-                           luminance(corrected.reshape(-1, 3)[pick]), luminance(device_arrays.host(seen)),
+                           luminance(corrected.reshape(-1, 3)[pick]), luminance(seen),
                            np.einsum("ij,ij->i", views, normals), positions, normals))
         return len(pick)
 
