@@ -8,6 +8,7 @@ an sRGB preview) help viewers such as MeshLab or CloudCompare.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -41,6 +42,14 @@ class PointCloud:
 
     def __len__(self) -> int:
         return len(self.positions)
+
+    def digest(self):
+        """A sha256 (hashlib) of the positions, normals, radiance and clipped marks, to key what
+        is derived from this cloud and kept on disk; update it with what else the key depends on."""
+        digest = hashlib.sha256()
+        for column in (self.positions, self.normals, self.radiance, self.clipped):
+            digest.update(np.ascontiguousarray(column).tobytes())
+        return digest
 
     def clipped_share(self) -> float:
         """The fraction of the cloud's summed radiance (luminance) that is only a lower bound:

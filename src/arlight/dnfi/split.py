@@ -57,8 +57,8 @@ def device_thresholds(intensity, tau: float) -> np.ndarray:
     from arlight.core.backend import mitsuba
 
     mi = mitsuba()
-    histograms = np.stack([device_arrays.exact_sums((intensity[c],), dr.reinterpret_array(mi.UInt32, intensity[c]) >> SHIFT,
-                                                    intensity[c] > 0, BINS)[:, 0] for c in range(3)])
+    histograms = np.stack([device_arrays.exact_sums((intensity[c],), dr.reinterpret_array(mi.UInt32, intensity[c])
+                                                    >> SHIFT, intensity[c] > 0, BINS)[:, 0] for c in range(3)])
     return np.array([threshold_from_histogram(histograms[c], tau) for c in range(3)])
 
 

@@ -27,7 +27,6 @@ over captured: 3.14 and 4.02); DIT's difference-image error 47.1 -> 33.1 %, the 
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 from dataclasses import dataclass, field
@@ -335,9 +334,7 @@ def cached_recovery(cloud: PointCloud, cache: Path, settings: RecoverySettings =
     reconstruction: the fit takes 11-14 s on the office) under a hash of the cloud, the settings
     and the seed; a cache for another cloud or settings, or one that cannot be read, is fitted
     again and rewritten (a folder that cannot be written to only logs a warning)."""
-    digest = hashlib.sha256()
-    for column in (cloud.positions, cloud.normals, cloud.radiance, cloud.clipped):
-        digest.update(np.ascontiguousarray(column).tobytes())
+    digest = cloud.digest()
     digest.update(repr((settings, seed)).encode())
     key = digest.hexdigest()
     try:

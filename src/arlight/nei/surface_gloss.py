@@ -25,7 +25,6 @@ median k_s 0.018 (its coat's is 0.5 x 0.04 = 0.019), and 5 % of the matte floor,
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import logging
 from collections.abc import Callable
@@ -367,9 +366,7 @@ def cached_gloss(cloud: PointCloud, capture: Capture, cache: Path,
     """:func:`surface_gloss`, kept in the NumPy archive ``cache`` under a hash of the cloud, the
     frames' files and the settings; a cache for anything else, or one that cannot be read, is
     fitted again and rewritten (a folder that cannot be written to only logs a warning)."""
-    digest = hashlib.sha256()
-    for column in (cloud.positions, cloud.normals, cloud.radiance):
-        digest.update(np.ascontiguousarray(column).tobytes())
+    digest = cloud.digest()
     digest.update(repr([str(source.colour_path) for source in spaced_sources(capture, settings.frames)]).encode())
     digest.update(json.dumps([asdict(settings), repr(acquisition)], sort_keys=True, default=str).encode())
     key = digest.hexdigest()
