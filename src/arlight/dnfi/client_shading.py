@@ -121,21 +121,22 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
     early_out: False runs the thesis's shader, which reads both shadow maps at every facing pair
     (see the module's docstring).
 
-    Only pixels with a surface and a non-empty list run a kernel (culling's whole gain): one for
-    the virtual pixels, one for the real ones."""
+    Two kernels: one for every virtual pixel, one for the real pixels whose tile's list is not
+    empty (culling's whole gain); the other real pixels keep the camera image."""
     mi = mitsuba()
     import drjit as dr
 
     h, w = gbuffer.depth.shape
-    depth = device_arrays.floats(gbuffer.depth.ravel())  # from the host: a layer's depth may be cut there
-    virtual = gbuffer.surfaces["virtual"]
-    radiance = dr.select(virtual, gbuffer.surfaces["indirect"], device_arrays.vectors(background.reshape(-1, 3)))
+    background = np.asarray(background, np.float32)
     if model.count == 0 or lists.entries == 0:
-        return ShadedFrame(device_arrays.host(radiance, np.float32).reshape(h, w, 3), 0, 0)
+        return ShadedFrame(np.where(gbuffer.virtual[..., None], gbuffer.indirect, background), 0, 0)
+    depth = device_arrays.floats(gbuffer.depth.ravel())  # from the host: a layer's depth may be cut there
+    # the image as one flat (H W 3) array: sent up and read back in one piece (as three
+    # components, each way cost 1.5 ms at 960x540, the transposes included)
+    image = device_arrays.floats(background.ravel())
     listed = np.diff(lists.offsets).reshape(grid.rows, grid.columns)  # the lights each tile's list holds
     # per tile, then spread to the pixels: indexing the (H W,) tile of each pixel cost 10 ms a frame
     lit = grid.spread(listed > 0, (h, w)) & np.isfinite(gbuffer.depth)
-    on_object = lit & gbuffer.virtual
     # the early-out kernel's frustum test holds the lists' depth-range test (a real pixel in the
     # light's frustum is in its range, a virtual one in every frustum); its two gathers a pair
     # cost more than they saved (70 against 62 ms at 960x540, 2-core Xeon)
@@ -143,24 +144,26 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
     glossy = materials is not None and any(m.kind != "lambert" for m in materials)
     material_data = device_arrays.floats(material_table(materials).ravel()) if glossy else None
     camera = mi.Point3f(*[dr.opaque(mi.Float, float(v)) for v in (np.zeros(3) if eye is None else eye)])
-    dr.eval(radiance)
     tests = 0
-    for virtual_pixels, chosen in ((True, on_object), (False, lit ^ on_object)):
+    # every virtual pixel (its PRT light, and the VALs its tile lists), the real ones with a list
+    for virtual_pixels, chosen in ((True, gbuffer.virtual), (False, lit & ~gbuffer.virtual)):
         # chosen on the host: on the device, gathering each pixel's list length took 5 ms at 960x540
         lanes = np.flatnonzero(chosen)
         if len(lanes) == 0:
             continue
         lanes = device_arrays.uints(lanes)
         material = (material_data, camera) if virtual_pixels and glossy else None
+        start = gbuffer.surfaces["indirect"] if virtual_pixels else image
         shaded, lookups = _frozen_light_pass(virtual_pixels, early_out)(
-            lanes, (w, grid.tile, grid.columns), radiance, depth, gbuffer.surfaces, lights, material,
+            lanes, (w, grid.tile, grid.columns), start, depth, gbuffer.surfaces, lights, material,
             float(shadow_strength))
         # each pixel once, and already evaluated: a plain scatter, in place (a scatter_add would
         # reduce through per-core copies, one that reads its target would copy it first)
-        dr.scatter(radiance, shaded, lanes)
+        for c in range(3):
+            dr.scatter(image, shaded[c], lanes * 3 + c)
         tests += int(dr.sum(mi.UInt64(lookups))[0])
     evaluated = int((grid.count(lit) * listed).sum())
-    return ShadedFrame(device_arrays.host(radiance, np.float32).reshape(h, w, 3), evaluated, tests)
+    return ShadedFrame(np.asarray(image).reshape(h, w, 3), evaluated, tests)
 
 
 @functools.cache
@@ -170,19 +173,20 @@ def _frozen_light_pass(on_object: bool, early_out: bool):
     one's recordings few (a recording per kind of light lists and material)."""
     import drjit as dr
 
-    def light_pass_of_kind(lanes, tiling, radiance, depth, surfaces, lights, material, shadow_strength):
-        return _light_pass(lanes, tiling, radiance, depth, surfaces, lights, material, shadow_strength, on_object,
+    def light_pass_of_kind(lanes, tiling, start, depth, surfaces, lights, material, shadow_strength):
+        return _light_pass(lanes, tiling, start, depth, surfaces, lights, material, shadow_strength, on_object,
                            early_out)
 
     return dr.freeze(light_pass_of_kind)
 
 
-def _light_pass(lanes, tiling: tuple[int, int, int], radiance, depth, surfaces: dict, lights: _LightConstants,
+def _light_pass(lanes, tiling: tuple[int, int, int], start, depth, surfaces: dict, lights: _LightConstants,
                 material, shadow_strength: float, on_object: bool, early_out: bool):
     """The pixels ``lanes`` (N,) (row-major indices; all virtual or all real as ``on_object``
     says) of an image cut into tiles as ``tiling`` says (image width, tile side, tile columns),
-    with the VALs' differential light added to their ``radiance`` (device 3-vector over the
-    image), from the G-buffer's ``depth`` and ``surfaces``;
+    with the VALs' differential light added to their radiance before it, ``start`` (virtual
+    pixels: their PRT light, a device 3-vector over the image; real ones: the camera image, a
+    flat (H W 3) device Float), from the G-buffer's ``depth`` and ``surfaces``;
     ``material``: the material table and the camera position for virtual pixels (None: all
     Lambert). Returns the shaded radiance (device 3-vector, N) and the shadow-map
     lookups made per lane.
@@ -274,7 +278,9 @@ def _light_pass(lanes, tiling: tuple[int, int, int], radiance, depth, surfaces: 
 
         return dr.if_stmt((total, tests + mi.UInt32(inside)), shadowed, darkened, keep)
 
-    total, tests = dr.gather(mi.Vector3f, radiance, lanes), dr.zeros(mi.UInt32, dr.width(z))
+    total = (dr.gather(mi.Vector3f, start, lanes) if on_object
+             else mi.Vector3f(*[dr.gather(mi.Float, start, lanes * 3 + c) for c in range(3)]))
+    tests = dr.zeros(mi.UInt32, dr.width(z))
     for j in range(lights.count):
         listed = (masks[j // 32] & mi.UInt32(1 << (j % 32))) != 0
         total, tests = dr.if_stmt((total, tests), listed, lambda total, tests, j=j: light_j(j, total, tests), keep)
