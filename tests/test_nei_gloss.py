@@ -7,14 +7,13 @@ import numpy as np
 import pytest
 
 from arlight.core.pointcloud_io import PointCloud
+from arlight.nei.coat import DIELECTRIC_F0, fresnel_shape
 from arlight.nei.surface_gloss import (
-    DIELECTRIC_F0,
     GlossObservations,
     GlossSettings,
     SurfaceGloss,
     cell_keys,
     fit_gloss,
-    fresnel_shape,
     mirror_directions,
 )
 from test_nei_rendering import black_sphere_over_floor, sphere_mesh

@@ -70,7 +70,9 @@ class AugmentSettings:
     surfaces' gloss to the capture (:meth:`Augmenter.fit_gloss`, which
     :func:`arlight.nei.augment_capture.augment_capture` calls; False: all Lambertian, as in the
     thesis); gloss_samples: rays per glossy pixel into its mirror cone for the object's reflection
-    (:mod:`arlight.nei.glossy_reflection`)."""
+    (:mod:`arlight.nei.glossy_reflection`); coat_transmission: a glossy pixel's diffuse layer takes
+    the light of each direction as far as its coat lets it through (:mod:`arlight.nei.coat`;
+    False: all of it)."""
 
     method: Method = "dit"
     quality: Quality = PRESETS["med"]
@@ -84,6 +86,7 @@ class AugmentSettings:
     recover_lights: bool = True
     glossy_surfaces: bool = True
     gloss_samples: int = 4
+    coat_transmission: bool = True
 
 
 @dataclass
@@ -210,12 +213,14 @@ class Augmenter:
                 shadow_rays = None if self.lights is None else LightShadowPlan.draw(
                     points, point_normals, self.lights, self.obj.volume, s.light_samples, base + 4, s.offset)
             affected = plan.affected if shadow_rays is None else plan.affected | shadow_rays.affected
+            coated = (specular > 0) if s.coat_transmission else None  # a glossy surface's coat
             with t.step("material_estimation"):
                 rho = np.zeros((len(background), 3))
                 changed = background[affected]
                 at, facing = rows.take(points, affected), rows.take(point_normals, affected)
+                coated_here = None if coated is None else coated[affected]
                 direct = None if self.lights is None else light_irradiance(
-                    at, facing, self.lights, self.visibility, s.light_samples, base + 5, s.offset)
+                    at, facing, self.lights, self.visibility, s.light_samples, base + 5, s.offset, coated_here)
                 seen = rows.take(observed, changed)
                 shiny = np.flatnonzero(specular[affected] > 0)
                 if len(shiny):  # the reflection is not albedo
@@ -223,12 +228,13 @@ class Augmenter:
                         at[shiny], facing[shiny], rows.take(point_views, affected)[shiny], self.environment,
                         self.gloss.aperture, s.offset)
                 rows.put(rho, affected, estimate_reflectance(at, facing, seen, self.material_environment,
-                                                             q.material_samples, base + 2, s.offset, direct))
+                                                             q.material_samples, base + 2, s.offset, direct,
+                                                             coated_here))
             with t.step("differential_background"):
                 change = plan.trace(rho, self.obj.volume, self.environment, base + 3, self.hidden_environment,
-                                    self.object_lights)
+                                    self.object_lights, coated)
                 if shadow_rays is not None:
-                    change += shadow_rays.trace(rho, self.lights, self.obj.volume, self.visibility)
+                    change += shadow_rays.trace(rho, self.lights, self.obj.volume, self.visibility, coated)
                 glossy = np.flatnonzero(specular > 0)
                 if len(glossy) and s.gloss_samples > 0:
                     rows.add(change, glossy, glossy_difference(

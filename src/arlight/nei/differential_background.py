@@ -27,6 +27,7 @@ import numpy as np
 
 from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
+from arlight.nei.coat import coat_transmission, coat_weights
 from arlight.nei.environment_query import EnvironmentQuery
 from arlight.nei.object_volume import ObjectVolume
 from arlight.nei.surface_sampling import lane_rng, surface_cone
@@ -89,13 +90,16 @@ class DifferentialPlan:
         return self.hits > 0
 
     def trace(self, reflectance: np.ndarray, volume: ObjectVolume, environment: EnvironmentQuery,
-              seed: int = 0, hidden: EnvironmentQuery | None = None, lights=None) -> np.ndarray:
+              seed: int = 0, hidden: EnvironmentQuery | None = None, lights=None,
+              coated: np.ndarray | None = None) -> np.ndarray:
         """Delta L ``(P, 3)`` (reference space) given the reflectance ``(P, 3)`` of the points
         (only rows of :attr:`affected` points are read). hidden: the environment whose radiance
         the object hides (default ``environment``, which also lights the object's bounce); the
         same scene without the lights that :mod:`arlight.nei.light_sources` samples apart.
         lights: those lights (:class:`arlight.nei.light_sources.SampledLights`), sampled apart
-        for the object's bounce too (:meth:`ObjectHit.bounce`)."""
+        for the object's bounce too (:meth:`ObjectHit.bounce`). coated: ``(P,)`` bool, points under
+        a dielectric coat, whose rays each count as much as it lets through to the diffuse layer
+        (:func:`arlight.nei.coat.coat_transmission`)."""
         import drjit as dr
 
         mi = mitsuba()
@@ -124,7 +128,10 @@ class DifferentialPlan:
             real = hidden.query(o, w, cone)
             hit = volume.march(o, w, ray, t_limit=real.distance)
             visible, behind = 1.0, real.radiance
-        change = (1.0 - hit.transmittance) * visible * (hit.bounce(environment, volume.voxel, seed, volume, lights) - behind)
+        through = coat_transmission(device_arrays.take(coat_weights(coated, count), owner_lanes),
+                                    dr.dot(device_arrays.take(self.normals, owner_lanes), w))
+        change = through * (1.0 - hit.transmittance) * visible * (
+            hit.bounce(environment, volume.voxel, seed, volume, lights) - behind)
         sums = sum_per_point(owner, device_arrays.host(change), count)
         weight = np.where(traced > 0, self.hits / np.maximum(traced, 1), 0.0)
         return reflectance * sums * (weight / self.samples)[:, None]

@@ -30,6 +30,7 @@ from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
 from arlight.core.colour import luminance
 from arlight.core.pointcloud_io import PointCloud
+from arlight.nei.coat import coat_transmission, coat_weights
 from arlight.nei.differential_background import count_per_point, kept_slots, sum_per_point
 from arlight.nei.distance_impostor import HIDDEN_MARGIN, HIDDEN_TOLERANCE
 from arlight.nei.surface_sampling import lane_rng
@@ -167,11 +168,12 @@ class SampledLights:
 
 
 def light_irradiance(positions: np.ndarray, normals: np.ndarray, lights: DeviceLights, visibility, samples: int,
-                     seed: int = 0, offset: float = 0.01) -> np.ndarray:
+                     seed: int = 0, offset: float = 0.01, coated: np.ndarray | None = None) -> np.ndarray:
     """What the lights add to the mean radiance material estimation divides by, E / pi ``(P, 3)``
     at P points (positions, unit normals ``(P, 3)``), from ``samples`` shadow rays each, drawn in
     proportion to the lights' power; ``visibility`` (DIT or VCT) tells whether a real surface
-    hides a light."""
+    hides a light. coated: ``(P,)`` bool, points under a dielectric coat, whose rays each count as
+    much as it lets through (:func:`arlight.nei.coat.coat_transmission`)."""
     import drjit as dr
 
     mi = mitsuba()
@@ -180,10 +182,11 @@ def light_irradiance(positions: np.ndarray, normals: np.ndarray, lights: DeviceL
         return np.zeros((count, 3))
     n = device_arrays.vectors(normals)
     origins = device_arrays.points(positions) + n * offset
+    coat = coat_weights(coated, count)
 
     def body(k, total, rng):
-        _, _, received = lights.drawn(origins, n, rng.next_float32(), visibility)
-        return k + 1, total + received, rng
+        w, _, received = lights.drawn(origins, n, rng.next_float32(), visibility)
+        return k + 1, total + coat_transmission(coat, dr.dot(n, w)) * received, rng
 
     _, total, _ = dr.while_loop((mi.UInt32(0), dr.zeros(mi.Vector3f, count), lane_rng(count, seed)),
                                 lambda k, total, rng: k < samples, body, labels=("k", "total", "rng"),
@@ -237,13 +240,15 @@ class LightShadowPlan:
         """Points with a light sample through the object's box: (P,) bool."""
         return self.hits > 0
 
-    def trace(self, reflectance: np.ndarray, lights: DeviceLights, volume, environment) -> np.ndarray:
+    def trace(self, reflectance: np.ndarray, lights: DeviceLights, volume, environment,
+              coated: np.ndarray | None = None) -> np.ndarray:
         """Delta L ``(P, 3)`` (reference space) of the lights the object blocks, given the points'
         reflectance ``(P, 3)``: rho / pi times the mean over the drawn samples of minus the
         blocked light's radiance x area / probability x cos x cos' / d^2. A ray counts where
         ``environment`` (its distance along the ray; DIT or VCT, not EM, whose distances are the
         impostor centre's) sees the light: a real surface in front of it hides it from the point
-        whether or not the object is there."""
+        whether or not the object is there. coated: ``(P,)`` bool, points under a dielectric coat
+        (:func:`arlight.nei.coat.coat_transmission`)."""
         import drjit as dr
 
         mi = mitsuba()
@@ -256,6 +261,7 @@ class LightShadowPlan:
         j = dr.gather(mi.UInt32, self.light, device_arrays.uints(slot))
         w, distance = lights.towards(o, j)
         blocked = 1.0 - volume.march(o, w, dr.zeros(mi.Float, dr.width(w)), t_limit=distance).transmittance
-        change = -blocked * lights.received(o, n, j, w, distance, environment)
+        through = coat_transmission(device_arrays.take(coat_weights(coated, count), index), dr.dot(n, w))
+        change = -blocked * through * lights.received(o, n, j, w, distance, environment)
         sums = sum_per_point(owner, device_arrays.host(change), count)
         return reflectance * sums / (np.pi * self.samples)

@@ -9,19 +9,24 @@ import numpy as np
 
 from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
+from arlight.nei.coat import coat_transmission, coat_weights
 from arlight.nei.environment_query import EnvironmentQuery
 from arlight.nei.surface_sampling import lane_rng, surface_cone
 
 
 def estimate_reflectance(positions: np.ndarray, normals: np.ndarray, observed: np.ndarray,
                          environment: EnvironmentQuery, samples: int, seed: int = 0,
-                         offset: float = 0.01, lights: np.ndarray | None = None) -> np.ndarray:
+                         offset: float = 0.01, lights: np.ndarray | None = None,
+                         coated: np.ndarray | None = None) -> np.ndarray:
     """Reflectance ``(P, 3)`` in [0, 1] of P surface points (positions, unit normals ``(P, 3)``,
     metres) seen with radiance ``observed`` ``(P, 3)`` (reference space), from ``samples`` cones
     each; rays start ``offset`` metres off the surface. Clipped to [0, 1]: saturated camera pixels
     and unmeasured light sources make the raw ratio overshoot (thesis section 7.6.5). lights:
     ``(P, 3)`` what lights sampled apart add to the cones' mean radiance (E / pi; see
     :func:`arlight.nei.light_sources.light_irradiance`), the environment then holding the rest.
+    coated: ``(P,)`` bool, points under a dielectric coat, whose cones each count as much as the
+    coat lets through to the diffuse layer (:func:`arlight.nei.surface_gloss.coat_transmission`;
+    ``lights`` must be weighted so as well).
 
     One lane per point loops over its cones and sums what they see (a lane per cone gathered
     its point's position and normal, and the sums came back through a reduction)."""
@@ -33,10 +38,12 @@ def estimate_reflectance(positions: np.ndarray, normals: np.ndarray, observed: n
         return np.zeros((0, 3))
     n = device_arrays.vectors(normals)
     origins = device_arrays.points(positions) + n * offset
+    coat = coat_weights(coated, count)
 
     def body(k, total, rng):
         directions, solid_angle = surface_cone(n, rng, samples, environment.horizon)
-        return k + 1, total + environment.query(origins, directions, solid_angle).radiance, rng
+        through = coat_transmission(coat, dr.dot(n, directions))
+        return k + 1, total + through * environment.query(origins, directions, solid_angle).radiance, rng
 
     _, total, _ = dr.while_loop((mi.UInt32(0), dr.zeros(mi.Color3f, count), lane_rng(count, seed)),
                                 lambda k, total, rng: k < samples, body, labels=("k", "total", "rng"),

@@ -42,6 +42,7 @@ from arlight.core.cameras import pixel_grid
 from arlight.core.colour import luminance
 from arlight.core.pointcloud_io import PointCloud
 from arlight.nei.acquisition import AcquisitionPipeline, AcquisitionSettings, clipped_near
+from arlight.nei.coat import fresnel_shape
 from arlight.nei.cone_tracing import VoxelConeTracer
 from arlight.nei.scene_volume import SceneVolume
 from arlight.nei.surface_sampling import below_horizon
@@ -77,18 +78,6 @@ class GlossSettings:
     volume_resolution: int = 256
     offset: float = 0.01
     fresnel: bool = True
-
-
-DIELECTRIC_F0 = 0.04
-"""Reflectance at normal incidence of the dielectric coat whose Fresnel curve k_s follows (IOR 1.5)."""
-
-
-def fresnel_shape(facing: np.ndarray) -> np.ndarray:
-    """How a dielectric's reflectance grows towards grazing views, relative to normal incidence:
-    Schlick's F(cos) / F0 with F0 = DIELECTRIC_F0, for the cosines ``facing`` (N,) between the view
-    and the normal. 1 at normal incidence, 1 / F0 at grazing."""
-    c = np.clip(np.asarray(facing, np.float64), 0.0, 1.0)
-    return 1.0 + (1.0 / DIELECTRIC_F0 - 1.0) * (1.0 - c) ** 5
 
 
 def cell_keys(positions: np.ndarray, cell: float) -> np.ndarray:
