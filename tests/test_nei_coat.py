@@ -11,6 +11,7 @@ from arlight.nei.differential_background import DifferentialPlan
 from arlight.nei.impostor_tracing import ImpostorTracer
 from arlight.nei.light_sources import DeviceLights, LightShadowPlan, light_irradiance
 from arlight.nei.material_estimation import estimate_reflectance
+from arlight.nei.surface_gloss import SurfaceGloss, cell_keys
 from arlight.nei.virtual_object import VirtualObject
 from test_nei_rendering import furnace, sphere_mesh, split_furnace
 
@@ -30,22 +31,40 @@ def floor_points(count: int, seed: int = 0):
 
 
 def test_a_coated_surface_in_a_white_furnace_takes_the_mean_transmission_of_its_light():
-    """Radiance 2 everywhere: a coated point's diffuse layer receives 2 x 0.914 (1 - 4 % - 96 % /
-    21), so the albedo of a surface seen with 2 rho is rho / 0.914; the cones alone, and the cones
-    into the room dimmed to 1/4 with shadow rays to the lights for the rest, alike."""
+    """Radiance 2 everywhere: under a full coat a point's diffuse layer receives 2 x 0.914 (1 - 4 %
+    - 96 % / 21), under half a coat 2 x 0.957, so the albedo of a surface seen with 2 rho is rho
+    over that; the cones alone, and the cones into the room dimmed to 1/4 with shadow rays to the
+    lights for the rest, alike (the same points and seeds for each coat)."""
     _, impostor, _ = furnace(2.0)
     positions, normals = floor_points(256)
-    albedo = np.full((len(positions), 3), 0.4)
-    coated = np.arange(len(positions)) % 2 == 0
-    rho = estimate_reflectance(positions, normals, albedo * 2.0, ImpostorTracer(impostor), 256, coated=coated)
-    np.testing.assert_allclose(rho[~coated], 0.4, rtol=0.01)
-    assert rho[coated].mean() == pytest.approx(0.4 / MEAN_TRANSMISSION, rel=0.01)
+    seen = np.full((len(positions), 3), 0.8)
     lights, _, hidden, _ = split_furnace()
     device_lights = DeviceLights(lights)
-    direct = light_irradiance(positions, normals, device_lights, hidden, 256, seed=3, coated=coated)
-    split = estimate_reflectance(positions, normals, albedo, hidden, 256, lights=direct, coated=coated)
-    assert split[~coated].mean() == pytest.approx(0.4, rel=0.02)
-    assert split[coated].mean() == pytest.approx(0.4 / MEAN_TRANSMISSION, rel=0.02)
+
+    def albedo(share: float, split: bool) -> float:
+        coat = np.full(len(positions), share)
+        if not split:
+            return estimate_reflectance(positions, normals, seen, ImpostorTracer(impostor), 256, coat=coat).mean()
+        direct = light_irradiance(positions, normals, device_lights, hidden, 256, seed=3, coat=coat)
+        return estimate_reflectance(positions, normals, seen / 2.0, hidden, 256, lights=direct, coat=coat).mean()
+
+    for split in (False, True):
+        bare = albedo(0.0, split)
+        assert bare == pytest.approx(0.4, rel=0.02 if split else 0.005)  # the lights' areas are estimates
+        for share in (1.0, 0.5):
+            through = 1.0 - share * (1.0 - MEAN_TRANSMISSION)
+            assert albedo(share, split) / bare == pytest.approx(1.0 / through, rel=0.003)
+
+
+def test_a_coat_is_the_share_of_a_dielectrics_reflectance_that_the_gloss_reflects():
+    """k_s at normal incidence over F0: 0.02 is half a coat, 0.08 more than a full one (1), matte
+    cells and cells nothing was fitted to none."""
+    cell = 0.03
+    centres = (np.arange(4)[:, None] + 0.5) * cell * np.array([[1.0, 0.0, 0.0]])
+    keys = cell_keys(centres[:3], cell)
+    order = np.argsort(keys)
+    gloss = SurfaceGloss(cell, 0.07, keys[order], np.float32([0.0, 0.02, 0.08])[order], 4, True)
+    np.testing.assert_allclose(gloss.coat(centres), [0.0, 0.02 / DIELECTRIC_F0, 1.0, 0.0], rtol=1e-6)
 
 
 def blocked_transmission_share(origin: np.ndarray, centre: np.ndarray, radius: float, count: int = 2_000_000) -> float:
@@ -65,8 +84,8 @@ def blocked_transmission_share(origin: np.ndarray, centre: np.ndarray, radius: f
 def test_a_coated_floor_loses_less_of_a_low_spheres_light_by_the_coats_transmission_at_its_angles():
     """A black sphere low beside a floor point blocks light arriving at 60 to 88 degrees, where the
     coat lets through 0.9 down to 0.5: its shadow on a coated floor is the uncoated one times the
-    brute-force mean of 1 - F over the blocked directions (cos-weighted), by the cones and by
-    the shadow rays to the lights of the split furnace."""
+    brute-force mean of 1 - F over the blocked directions (cos-weighted), half as much less under
+    half a coat, by the cones and by the shadow rays to the lights of the split furnace."""
     radius, offset = 0.15, 0.01
     floor_point = np.array([2.0, 0.0, 2.5])
     centre = floor_point + [0.6, 0.17, 0.0]
@@ -82,13 +101,14 @@ def test_a_coated_floor_loses_less_of_a_low_spheres_light_by_the_coats_transmiss
     device_lights = DeviceLights(lights)
     plan = DifferentialPlan.draw(positions, normals, obj.volume, 64, 64, seed=5, offset=offset)
     shadow = LightShadowPlan.draw(positions, normals, device_lights, obj.volume, 64, seed=7, offset=offset)
-    for coated in (np.zeros(count, bool), np.ones(count, bool)):
-        cones = plan.trace(rho, obj.volume, full, seed=6, hidden=hidden, coated=coated)[:, 0]
-        rays = shadow.trace(rho, device_lights, obj.volume, hidden, coated=coated)[:, 0]
-        if not coated.any():
-            bare_cones, bare_rays = cones.mean(), rays.mean()
-            assert bare_cones < 0 and bare_rays < 0
-            continue
+    bare_cones = plan.trace(rho, obj.volume, full, seed=6, hidden=hidden)[:, 0].mean()
+    bare_rays = shadow.trace(rho, device_lights, obj.volume, hidden)[:, 0].mean()
+    assert bare_cones < 0 and bare_rays < 0
+    for share in (1.0, 0.5):
+        coat = np.full(count, share)
+        cones = plan.trace(rho, obj.volume, full, seed=6, hidden=hidden, coat=coat)[:, 0]
+        rays = shadow.trace(rho, device_lights, obj.volume, hidden, coat=coat)[:, 0]
         # the same rays with and without the coat: the ratio is free of the estimates' noise
-        assert cones.mean() / bare_cones == pytest.approx(expected, rel=0.02)
-        assert rays.mean() / bare_rays == pytest.approx(expected, rel=0.02)
+        ratio = 1.0 - share * (1.0 - expected)
+        assert cones.mean() / bare_cones == pytest.approx(ratio, rel=0.02)
+        assert rays.mean() / bare_rays == pytest.approx(ratio, rel=0.02)

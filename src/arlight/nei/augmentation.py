@@ -213,14 +213,14 @@ class Augmenter:
                 shadow_rays = None if self.lights is None else LightShadowPlan.draw(
                     points, point_normals, self.lights, self.obj.volume, s.light_samples, base + 4, s.offset)
             affected = plan.affected if shadow_rays is None else plan.affected | shadow_rays.affected
-            coated = (specular > 0) if s.coat_transmission else None  # a glossy surface's coat
+            coat = None if self.gloss is None or not s.coat_transmission else self.gloss.coat(points)
             with t.step("material_estimation"):
                 rho = np.zeros((len(background), 3))
                 changed = background[affected]
                 at, facing = rows.take(points, affected), rows.take(point_normals, affected)
-                coated_here = None if coated is None else coated[affected]
+                coat_here = None if coat is None else coat[affected]
                 direct = None if self.lights is None else light_irradiance(
-                    at, facing, self.lights, self.visibility, s.light_samples, base + 5, s.offset, coated_here)
+                    at, facing, self.lights, self.visibility, s.light_samples, base + 5, s.offset, coat_here)
                 seen = rows.take(observed, changed)
                 shiny = np.flatnonzero(specular[affected] > 0)
                 if len(shiny):  # the reflection is not albedo
@@ -229,12 +229,12 @@ class Augmenter:
                         self.gloss.aperture, s.offset)
                 rows.put(rho, affected, estimate_reflectance(at, facing, seen, self.material_environment,
                                                              q.material_samples, base + 2, s.offset, direct,
-                                                             coated_here))
+                                                             coat_here))
             with t.step("differential_background"):
                 change = plan.trace(rho, self.obj.volume, self.environment, base + 3, self.hidden_environment,
-                                    self.object_lights, coated)
+                                    self.object_lights, coat)
                 if shadow_rays is not None:
-                    change += shadow_rays.trace(rho, self.lights, self.obj.volume, self.visibility, coated)
+                    change += shadow_rays.trace(rho, self.lights, self.obj.volume, self.visibility, coat)
                 glossy = np.flatnonzero(specular > 0)
                 if len(glossy) and s.gloss_samples > 0:
                     rows.add(change, glossy, glossy_difference(

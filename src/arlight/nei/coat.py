@@ -1,7 +1,7 @@
 """The dielectric coat of a glossy real surface (IOR 1.5): how much it reflects towards a view, and
 how much of the light arriving from a direction it lets through to the diffuse layer below it.
 :mod:`arlight.nei.surface_gloss` fits its k_s along :func:`fresnel_shape`; material estimation
-and the differential background weight a coated point's incident light by
+and the differential background weight the light arriving at a coated point by
 :func:`coat_transmission`.
 """
 
@@ -23,19 +23,21 @@ def fresnel_shape(facing: np.ndarray) -> np.ndarray:
     return 1.0 + (1.0 / DIELECTRIC_F0 - 1.0) * (1.0 - c) ** 5
 
 
-def coat_transmission(coated, cosine):
+def coat_transmission(coat, cosine):
     """The share of light arriving at ``cosine`` (mi.Float, to the normal) that a coat lets through
-    to the diffuse layer below it, 1 - F(cos) (Schlick, F0 = DIELECTRIC_F0), where ``coated``
-    (mi.Float, 0 or 1 per lane) and 1 elsewhere: 0.96 at normal incidence, 0.84 at 70 degrees, 0.59
-    at 80. A coated surface's diffuse light is the sum of what arrives, each direction weighted so
-    (as Mitsuba's plastic and roughplastic, of which the office's table top is made, weight it)."""
+    to the diffuse layer below it: 1 - coat F(cos) (Schlick, F0 = DIELECTRIC_F0), ``coat`` (mi.Float
+    per lane, in [0, 1]) the coat's share of a full dielectric interface. A full coat lets 0.96
+    through at normal incidence, 0.84 at 70 degrees and 0.59 at 80 (as Mitsuba's plastic and
+    roughplastic, of which the office's table top is made, do); a surface reflecting k_s F into
+    its gloss keeps the rest for its diffuse layer, so its coat is k_s / F0 at most 1
+    (:meth:`arlight.nei.surface_gloss.SurfaceGloss.coat`)."""
     import drjit as dr
 
     fresnel = DIELECTRIC_F0 + (1.0 - DIELECTRIC_F0) * dr.power(1.0 - dr.clip(cosine, 0.0, 1.0), 5)
-    return 1.0 - coated * fresnel
+    return 1.0 - coat * fresnel
 
 
-def coat_weights(coated: np.ndarray | None, count: int):
-    """``coated`` ``(count,)`` bool (None: no point is) as the device's 0 / 1 per point that
-    :func:`coat_transmission` takes (mi.Float)."""
-    return device_arrays.floats(np.zeros(count, np.float32) if coated is None else np.asarray(coated, np.float32))
+def coat_weights(coat: np.ndarray | None, count: int):
+    """``coat`` ``(count,)`` in [0, 1] (None: no point has one) on the device, as
+    :func:`coat_transmission` takes it (mi.Float)."""
+    return device_arrays.floats(np.zeros(count, np.float32) if coat is None else np.asarray(coat, np.float32))

@@ -91,15 +91,15 @@ class DifferentialPlan:
 
     def trace(self, reflectance: np.ndarray, volume: ObjectVolume, environment: EnvironmentQuery,
               seed: int = 0, hidden: EnvironmentQuery | None = None, lights=None,
-              coated: np.ndarray | None = None) -> np.ndarray:
+              coat: np.ndarray | None = None) -> np.ndarray:
         """Delta L ``(P, 3)`` (reference space) given the reflectance ``(P, 3)`` of the points
         (only rows of :attr:`affected` points are read). hidden: the environment whose radiance
         the object hides (default ``environment``, which also lights the object's bounce); the
         same scene without the lights that :mod:`arlight.nei.light_sources` samples apart.
         lights: those lights (:class:`arlight.nei.light_sources.SampledLights`), sampled apart
-        for the object's bounce too (:meth:`ObjectHit.bounce`). coated: ``(P,)`` bool, points under
-        a dielectric coat, whose rays each count as much as it lets through to the diffuse layer
-        (:func:`arlight.nei.coat.coat_transmission`)."""
+        for the object's bounce too (:meth:`ObjectHit.bounce`). coat: ``(P,)`` in [0, 1], the share of a dielectric coat on each point (None: none;
+        :meth:`arlight.nei.surface_gloss.SurfaceGloss.coat`), whose rays count as much as it lets
+        through to the diffuse layer (:func:`arlight.nei.coat.coat_transmission`)."""
         import drjit as dr
 
         mi = mitsuba()
@@ -128,7 +128,7 @@ class DifferentialPlan:
             real = hidden.query(o, w, cone)
             hit = volume.march(o, w, ray, t_limit=real.distance)
             visible, behind = 1.0, real.radiance
-        through = coat_transmission(device_arrays.take(coat_weights(coated, count), owner_lanes),
+        through = coat_transmission(device_arrays.take(coat_weights(coat, count), owner_lanes),
                                     dr.dot(device_arrays.take(self.normals, owner_lanes), w))
         change = through * (1.0 - hit.transmittance) * visible * (
             hit.bounce(environment, volume.voxel, seed, volume, lights) - behind)

@@ -168,12 +168,13 @@ class SampledLights:
 
 
 def light_irradiance(positions: np.ndarray, normals: np.ndarray, lights: DeviceLights, visibility, samples: int,
-                     seed: int = 0, offset: float = 0.01, coated: np.ndarray | None = None) -> np.ndarray:
+                     seed: int = 0, offset: float = 0.01, coat: np.ndarray | None = None) -> np.ndarray:
     """What the lights add to the mean radiance material estimation divides by, E / pi ``(P, 3)``
     at P points (positions, unit normals ``(P, 3)``), from ``samples`` shadow rays each, drawn in
     proportion to the lights' power; ``visibility`` (DIT or VCT) tells whether a real surface
-    hides a light. coated: ``(P,)`` bool, points under a dielectric coat, whose rays each count as
-    much as it lets through (:func:`arlight.nei.coat.coat_transmission`)."""
+    hides a light. coat: ``(P,)`` in [0, 1], the share of a dielectric coat on each point (None: none;
+    :meth:`arlight.nei.surface_gloss.SurfaceGloss.coat`), whose rays count as much as it lets
+    through to the diffuse layer (:func:`arlight.nei.coat.coat_transmission`)."""
     import drjit as dr
 
     mi = mitsuba()
@@ -182,7 +183,7 @@ def light_irradiance(positions: np.ndarray, normals: np.ndarray, lights: DeviceL
         return np.zeros((count, 3))
     n = device_arrays.vectors(normals)
     origins = device_arrays.points(positions) + n * offset
-    coat = coat_weights(coated, count)
+    coat = coat_weights(coat, count)
 
     def body(k, total, rng):
         w, _, received = lights.drawn(origins, n, rng.next_float32(), visibility)
@@ -241,14 +242,15 @@ class LightShadowPlan:
         return self.hits > 0
 
     def trace(self, reflectance: np.ndarray, lights: DeviceLights, volume, environment,
-              coated: np.ndarray | None = None) -> np.ndarray:
+              coat: np.ndarray | None = None) -> np.ndarray:
         """Delta L ``(P, 3)`` (reference space) of the lights the object blocks, given the points'
         reflectance ``(P, 3)``: rho / pi times the mean over the drawn samples of minus the
         blocked light's radiance x area / probability x cos x cos' / d^2. A ray counts where
         ``environment`` (its distance along the ray; DIT or VCT, not EM, whose distances are the
         impostor centre's) sees the light: a real surface in front of it hides it from the point
-        whether or not the object is there. coated: ``(P,)`` bool, points under a dielectric coat
-        (:func:`arlight.nei.coat.coat_transmission`)."""
+        whether or not the object is there. coat: ``(P,)`` in [0, 1], the share of a dielectric coat on each point (None: none;
+        :meth:`arlight.nei.surface_gloss.SurfaceGloss.coat`), whose rays count as much as it lets
+        through to the diffuse layer (:func:`arlight.nei.coat.coat_transmission`)."""
         import drjit as dr
 
         mi = mitsuba()
@@ -261,7 +263,7 @@ class LightShadowPlan:
         j = dr.gather(mi.UInt32, self.light, device_arrays.uints(slot))
         w, distance = lights.towards(o, j)
         blocked = 1.0 - volume.march(o, w, dr.zeros(mi.Float, dr.width(w)), t_limit=distance).transmittance
-        through = coat_transmission(device_arrays.take(coat_weights(coated, count), index), dr.dot(n, w))
+        through = coat_transmission(device_arrays.take(coat_weights(coat, count), index), dr.dot(n, w))
         change = -blocked * through * lights.received(o, n, j, w, distance, environment)
         sums = sum_per_point(owner, device_arrays.host(change), count)
         return reflectance * sums / (np.pi * self.samples)

@@ -17,16 +17,17 @@ from arlight.nei.surface_sampling import lane_rng, surface_cone
 def estimate_reflectance(positions: np.ndarray, normals: np.ndarray, observed: np.ndarray,
                          environment: EnvironmentQuery, samples: int, seed: int = 0,
                          offset: float = 0.01, lights: np.ndarray | None = None,
-                         coated: np.ndarray | None = None) -> np.ndarray:
+                         coat: np.ndarray | None = None) -> np.ndarray:
     """Reflectance ``(P, 3)`` in [0, 1] of P surface points (positions, unit normals ``(P, 3)``,
     metres) seen with radiance ``observed`` ``(P, 3)`` (reference space), from ``samples`` cones
     each; rays start ``offset`` metres off the surface. Clipped to [0, 1]: saturated camera pixels
     and unmeasured light sources make the raw ratio overshoot (thesis section 7.6.5). lights:
     ``(P, 3)`` what lights sampled apart add to the cones' mean radiance (E / pi; see
     :func:`arlight.nei.light_sources.light_irradiance`), the environment then holding the rest.
-    coated: ``(P,)`` bool, points under a dielectric coat, whose cones each count as much as the
-    coat lets through to the diffuse layer (:func:`arlight.nei.surface_gloss.coat_transmission`;
-    ``lights`` must be weighted so as well).
+    coat: ``(P,)`` in [0, 1], the share of a dielectric coat on each point (None: none;
+    :meth:`arlight.nei.surface_gloss.SurfaceGloss.coat`), whose cones count as much as it lets
+    through to the diffuse layer (:func:`arlight.nei.coat.coat_transmission`); ``lights``
+    must be weighted so as well.
 
     One lane per point loops over its cones and sums what they see (a lane per cone gathered
     its point's position and normal, and the sums came back through a reduction)."""
@@ -38,7 +39,7 @@ def estimate_reflectance(positions: np.ndarray, normals: np.ndarray, observed: n
         return np.zeros((0, 3))
     n = device_arrays.vectors(normals)
     origins = device_arrays.points(positions) + n * offset
-    coat = coat_weights(coated, count)
+    coat = coat_weights(coat, count)
 
     def body(k, total, rng):
         directions, solid_angle = surface_cone(n, rng, samples, environment.horizon)

@@ -42,7 +42,7 @@ from arlight.core.cameras import pixel_grid
 from arlight.core.colour import luminance
 from arlight.core.pointcloud_io import PointCloud
 from arlight.nei.acquisition import AcquisitionPipeline, AcquisitionSettings, clipped_near
-from arlight.nei.coat import fresnel_shape
+from arlight.nei.coat import DIELECTRIC_F0, fresnel_shape
 from arlight.nei.cone_tracing import VoxelConeTracer
 from arlight.nei.scene_volume import SceneVolume
 from arlight.nei.surface_sampling import below_horizon
@@ -132,16 +132,26 @@ class SurfaceGloss:
         """k_s (P,) at points ``positions`` (P, 3), metres, seen from views at the cosines
         ``facing`` (P,) to their normals (needed where :attr:`fresnel`; the product with the
         curve at most 1); 0 in cells nothing was fitted to."""
-        if len(self.keys) == 0 or len(positions) == 0:
-            return np.zeros(len(positions))
-        wanted = cell_keys(positions, self.cell)
-        slot = np.minimum(np.searchsorted(self.keys, wanted), len(self.keys) - 1)
-        specular = np.where(self.keys[slot] == wanted, self.specular[slot], 0.0).astype(np.float64)
+        specular = self._fitted(positions)
         if not self.fresnel:
             return specular
         if facing is None:
             raise ValueError("this gloss follows the Fresnel curve: SurfaceGloss.at needs the view cosines (facing)")
         return np.minimum(specular * fresnel_shape(facing), 1.0)  # never more than all the light in the cone
+
+    def coat(self, positions: np.ndarray) -> np.ndarray:
+        """The share of a full dielectric coat (IOR 1.5) at points ``positions`` (P, 3), metres:
+        k_s at normal incidence over DIELECTRIC_F0, at most 1 (:func:`arlight.nei.coat.coat_transmission`;
+        a faint false alarm on a matte floor has a faint coat); 0 in matte cells."""
+        return np.minimum(self._fitted(positions) / DIELECTRIC_F0, 1.0)
+
+    def _fitted(self, positions: np.ndarray) -> np.ndarray:
+        """The fitted k_s (P,) float64 of the cells of ``positions`` (P, 3); 0 where none was."""
+        if len(self.keys) == 0 or len(positions) == 0:
+            return np.zeros(len(positions))
+        wanted = cell_keys(positions, self.cell)
+        slot = np.minimum(np.searchsorted(self.keys, wanted), len(self.keys) - 1)
+        return np.where(self.keys[slot] == wanted, self.specular[slot], 0.0).astype(np.float64)
 
     def to_json(self) -> dict:
         """What was fitted: frames used and skipped, cells, glossy cells, their median and 90th
