@@ -65,6 +65,7 @@ def augment_capture(reconstruction: StoredReconstruction, obj: VirtualObject, se
                    "clipped_radiance_share": reconstruction.cloud.clipped_share(),
                    "recovered_lights": augmenter.recovery.to_json(),
                    "surface_gloss": None if augmenter.gloss is None else augmenter.gloss.to_json(),
+                   "coat_transmission": settings.coat_transmission and augmenter.gloss is not None,
                    "mesh_open_edges": obj.volume.boundary_edges, "inside_vote_disagreement": obj.volume.disagreement,
                    "frames_not_in_capture": missing,
                    "skipped_frames": [{"index": i, "reason": r} for i, r in capture.skipped]}
