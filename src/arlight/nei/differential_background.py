@@ -97,9 +97,10 @@ class DifferentialPlan:
         the object hides (default ``environment``, which also lights the object's bounce); the
         same scene without the lights that :mod:`arlight.nei.light_sources` samples apart.
         lights: those lights (:class:`arlight.nei.light_sources.SampledLights`), sampled apart
-        for the object's bounce too (:meth:`ObjectHit.bounce`). coat: ``(P,)`` in [0, 1], the share of a dielectric coat on each point (None: none;
-        :meth:`arlight.nei.surface_gloss.SurfaceGloss.coat`), whose rays count as much as it lets
-        through to the diffuse layer (:func:`arlight.nei.coat.coat_transmission`)."""
+        for the object's bounce too (:meth:`ObjectHit.bounce`). coat: ``(P,)`` in [0, 1], the
+        share of a dielectric coat on each point (None: none;
+        :meth:`arlight.nei.surface_gloss.SurfaceGloss.coat`), whose rays count as much as it
+        lets through to the diffuse layer (:func:`arlight.nei.coat.coat_transmission`)."""
         import drjit as dr
 
         mi = mitsuba()
@@ -114,6 +115,7 @@ class DifferentialPlan:
         o = device_arrays.take(self.origins, owner_lanes)
         index = device_arrays.uints(slot)
         w, cone = device_arrays.take(self.directions, index), device_arrays.take(self.solid_angle, index)
+        n = device_arrays.take(self.normals, owner_lanes)
         # the object blocks the cone's axis as a ray: the widest cones' "largest occupancy along
         # the way" is exact only for convex objects and left the Bunny's shadow 25 % too weak
         ray = dr.zeros(mi.Float, dr.width(w))
@@ -123,13 +125,12 @@ class DifferentialPlan:
             # behind the grazed surface around x), hiding those behind; the cone split there
             # starts off the surface along its normal (VoxelConeTracer.layers_behind)
             hit = volume.march(o, w, ray)
-            visible, behind = hidden.layers_behind(o, w, cone, hit.position, device_arrays.take(self.normals, owner_lanes))
+            visible, behind = hidden.layers_behind(o, w, cone, hit.position, n)
         else:
             real = hidden.query(o, w, cone)
             hit = volume.march(o, w, ray, t_limit=real.distance)
             visible, behind = 1.0, real.radiance
-        through = coat_transmission(device_arrays.take(coat_weights(coat, count), owner_lanes),
-                                    dr.dot(device_arrays.take(self.normals, owner_lanes), w))
+        through = coat_transmission(device_arrays.take(coat_weights(coat, count), owner_lanes), dr.dot(n, w))
         change = through * (1.0 - hit.transmittance) * visible * (
             hit.bounce(environment, volume.voxel, seed, volume, lights) - behind)
         sums = sum_per_point(owner, device_arrays.host(change), count)

@@ -172,9 +172,9 @@ def light_irradiance(positions: np.ndarray, normals: np.ndarray, lights: DeviceL
     """What the lights add to the mean radiance material estimation divides by, E / pi ``(P, 3)``
     at P points (positions, unit normals ``(P, 3)``), from ``samples`` shadow rays each, drawn in
     proportion to the lights' power; ``visibility`` (DIT or VCT) tells whether a real surface
-    hides a light. coat: ``(P,)`` in [0, 1], the share of a dielectric coat on each point (None: none;
-    :meth:`arlight.nei.surface_gloss.SurfaceGloss.coat`), whose rays count as much as it lets
-    through to the diffuse layer (:func:`arlight.nei.coat.coat_transmission`)."""
+    hides a light. coat: ``(P,)`` in [0, 1], the share of a dielectric coat on each point
+    (None: none; :meth:`arlight.nei.surface_gloss.SurfaceGloss.coat`), whose rays count as much
+    as it lets through to the diffuse layer (:func:`arlight.nei.coat.coat_transmission`)."""
     import drjit as dr
 
     mi = mitsuba()
@@ -248,9 +248,10 @@ class LightShadowPlan:
         blocked light's radiance x area / probability x cos x cos' / d^2. A ray counts where
         ``environment`` (its distance along the ray; DIT or VCT, not EM, whose distances are the
         impostor centre's) sees the light: a real surface in front of it hides it from the point
-        whether or not the object is there. coat: ``(P,)`` in [0, 1], the share of a dielectric coat on each point (None: none;
-        :meth:`arlight.nei.surface_gloss.SurfaceGloss.coat`), whose rays count as much as it lets
-        through to the diffuse layer (:func:`arlight.nei.coat.coat_transmission`)."""
+        whether or not the object is there. coat: ``(P,)`` in [0, 1], the share of a dielectric
+        coat on each point (None: none; :meth:`arlight.nei.surface_gloss.SurfaceGloss.coat`),
+        whose rays count as much as it lets through to the diffuse layer
+        (:func:`arlight.nei.coat.coat_transmission`)."""
         import drjit as dr
 
         mi = mitsuba()
