@@ -15,7 +15,7 @@ from arlight.core.materials import ObjectMaterial
 from arlight.core.mesh import TriangleMesh, box_corners
 from arlight.core.pose import look_at
 from arlight.dnfi.client_renderer import ClientRenderer, ClientSettings
-from arlight.dnfi.light_culling import TileGrid, tll_ranges
+from arlight.dnfi.light_culling import TileGrid, pair_tests, tile_corners_world, tll_ranges
 from arlight.dnfi.light_model import LightModel
 from arlight.dnfi.prt import indirect_radiance, transfer_coefficients
 from arlight.dnfi.shadow_maps import fit_frustum
@@ -77,15 +77,48 @@ def test_culling_never_changes_the_image(client):
     gbuffer, background = renderer.prepare(model, pose)
     assert 0.02 < gbuffer.coverage < 0.9
     images, evaluated = {}, {}
-    for strategy in ("none", "hemisphere", "npc", "tll"):
-        shaded = renderer.light(gbuffer, background, model, pose, strategy)
-        images[strategy], evaluated[strategy] = shaded.radiance, shaded.evaluated
-    for strategy in ("hemisphere", "npc", "tll"):
-        assert np.abs(images[strategy] - images["none"]).max() <= 1e-5, strategy
+    for strategy in ("none", "hemisphere", "npc", "occupancy", "tll"):
+        for early_out in (True, False):
+            shaded = renderer.light(gbuffer, background, model, pose, strategy, early_out)
+            images[strategy, early_out], evaluated[strategy] = shaded.radiance, shaded.evaluated
+    for strategy in ("hemisphere", "npc", "occupancy", "tll"):
+        for early_out in (True, False):
+            assert np.abs(images[strategy, early_out] - images["none", True]).max() <= 1e-5, strategy
     assert evaluated["none"] == model.count * np.isfinite(gbuffer.depth).sum()  # every pixel with a surface, every light
-    assert evaluated["npc"] < evaluated["hemisphere"] <= evaluated["none"]
+    assert evaluated["occupancy"] < evaluated["npc"] < evaluated["hemisphere"] <= evaluated["none"]
     assert evaluated["tll"] < evaluated["hemisphere"]
-    assert np.abs(images["none"] - background).max() > 0.01  # the object and its shadows are there
+    assert np.abs(images["none", True] - background).max() > 0.01  # the object and its shadows are there
+
+
+def test_occupancy_keeps_every_pair_whose_tile_a_virtual_object_shadows(client):
+    """Brute force over the real pixels: wherever a pixel lies inside a light's frustum and
+    behind its virtual map's depth, the occupancy test keeps that light for the pixel's tile;
+    and it drops some pairs that NPC keeps."""
+    renderer, pose = client
+    model = synthetic_model()
+    gbuffer, _ = renderer.prepare(model, pose)
+    maps, tile = renderer.maps, 4  # small tiles: footprints of a few blocks
+    grid = TileGrid.from_depth(gbuffer.depth, tile, gbuffer.virtual)
+    corners = tile_corners_world(grid, renderer.camera, pose)
+    _, npc, occupied = pair_tests(corners, model.positions, model.normals, maps.frusta, True,
+                                  (maps.occupancy_sums(), maps.occupancy_blocks))
+    h, w = gbuffer.depth.shape
+    pixel = np.flatnonzero(np.isfinite(gbuffer.depth.ravel()) & ~gbuffer.virtual.ravel())
+    tile_of = (pixel // w // tile) * grid.columns + (pixel % w) // tile
+    position = gbuffer.position.reshape(-1, 3)[pixel].astype(np.float64)
+    table = maps.projection_table().reshape(-1, 3, 4).astype(np.float64)
+    shadowed_pairs = 0
+    for j in range(model.count):
+        local = position @ table[j, :, :3].T + table[j, :, 3]
+        inside = (local[:, 2] > 1e-9) & np.all(np.abs(local[:, :2]) <= local[:, 2:], axis=1)
+        texel = np.clip(np.floor((local[:, :2] / np.maximum(local[:, 2:], 1e-9) + 1.0) * 0.5 * maps.resolution),
+                        0, maps.resolution - 1).astype(int)
+        shadowed = inside & (local[:, 2] > maps.virtual[j][texel[:, 1], texel[:, 0]] * (1.0 + maps.bias))
+        assert occupied[tile_of[shadowed], j].all(), j
+        shadowed_pairs += len(np.unique(tile_of[shadowed]))
+    assert shadowed_pairs > 50  # enough shadow to test
+    real_tiles = ~grid.virtual.ravel() & np.isfinite(grid.z_min.ravel())
+    assert (npc & ~occupied)[real_tiles].sum() > 0.2 * npc[real_tiles].sum()
 
 
 def test_tile_grid_bounds_counts_and_spreads_like_a_loop_over_its_tiles():

@@ -129,9 +129,11 @@ class ClientRenderer:
               culling: Strategy | None = None, early_out: bool | None = None) -> ShadedFrame:
         """Cull and shade a prepared frame (``culling`` and ``early_out`` override the settings')."""
         with self.timer.step("culling"):
-            grid = TileGrid.from_depth(gbuffer.depth, self.settings.tile)
-            lists = cull(culling or self.settings.culling, grid, self.camera, world_from_camera,
-                         model.positions.astype(np.float64), model.normals.astype(np.float64), self.maps.frusta)
+            strategy = culling or self.settings.culling
+            grid = TileGrid.from_depth(gbuffer.depth, self.settings.tile, gbuffer.virtual)
+            occupancy = (self.maps.occupancy_sums(), self.maps.occupancy_blocks) if strategy == "occupancy" else None
+            lists = cull(strategy, grid, self.camera, world_from_camera, model.positions.astype(np.float64),
+                         model.normals.astype(np.float64), self.maps.frusta, occupancy=occupancy)
         materials, eye = [o.material for o in self.objects], world_from_camera[:3, 3]
         with self.timer.step("shading"):
             early_out = self.settings.early_out if early_out is None else early_out

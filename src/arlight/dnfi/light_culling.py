@@ -10,6 +10,12 @@ and farthest depth in it. A VAL matters to a tile only if it can change a pixel 
   light's normalised projection coordinates and meets the unit box grown by the conservative
   offset: the largest distance of a projected tile corner from that segment, so that the whole
   tile frustum is covered;
+- ``occupancy`` (beyond the thesis): NPC, and on tiles without a virtual surface a light only
+  where the tile's footprint in its virtual shadow map (the bounding square of its projected
+  corners) meets a block of the map that holds a virtual occluder: a real surface changes only
+  where a virtual object shadows it, and from 32 VALs the object's shadows reach most tiles
+  through only some of the lights. A light without a frustum casts no virtual shadow and leaves
+  those tiles;
 - ``tll`` (section 6.3): tiled light lists, per tile the lights with the depth range [z_start,
   z_end] in which the light frustum crosses the tile: the exact range of the intersection of the
   two convex volumes, entered through the light frustum's front faces and left through its back
@@ -35,31 +41,37 @@ from arlight.core.backend import mitsuba
 from arlight.core.cameras import PinholeCamera
 from arlight.dnfi.shadow_maps import LightFrustum, frusta_table
 
-Strategy = Literal["none", "hemisphere", "npc", "tll"]
-STRATEGIES = ("none", "hemisphere", "npc", "tll")
+Strategy = Literal["none", "hemisphere", "npc", "occupancy", "tll"]
+STRATEGIES = ("none", "hemisphere", "npc", "occupancy", "tll")
 
 
 @dataclass
 class TileGrid:
     """tile: pixels per side; columns, rows: tiles; z_min, z_max: (rows, columns) depth bounds of
-    the tile's surfaces (camera z, metres; inf / -inf where a tile shows nothing)."""
+    the tile's surfaces (camera z, metres; inf / -inf where a tile shows nothing); virtual:
+    (rows, columns) bool, the tiles showing a virtual surface (None: not known, every tile may)."""
 
     tile: int
     columns: int
     rows: int
     z_min: np.ndarray
     z_max: np.ndarray
+    virtual: np.ndarray | None = None
 
     @classmethod
-    def from_depth(cls, depth: np.ndarray, tile: int) -> "TileGrid":
-        """Tiles over a depth image (H, W) (camera z, inf where nothing was hit)."""
+    def from_depth(cls, depth: np.ndarray, tile: int, virtual: np.ndarray | None = None) -> "TileGrid":
+        """Tiles over a depth image (H, W) (camera z, inf where nothing was hit) and, if given,
+        the mask (H, W) bool of its virtual pixels."""
         h, w = depth.shape
         rows, columns = -(-h // tile), -(-w // tile)
         padded = np.full((rows * tile, columns * tile), np.inf, np.float32)
         padded[:h, :w] = depth
         z_min = _tile_reduce(padded, rows, columns, np.min)
         z_max = _tile_reduce(np.where(padded < np.inf, padded, -np.inf), rows, columns, np.max)
-        return cls(tile, columns, rows, z_min.astype(np.float64), z_max.astype(np.float64))
+        grid = cls(tile, columns, rows, z_min.astype(np.float64), z_max.astype(np.float64))
+        if virtual is not None:
+            grid.virtual = grid.count(virtual) > 0
+        return grid
 
     def spread(self, per_tile: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
         """A value per tile (rows, columns) given to each of its pixels: (H, W) for an image of
@@ -131,40 +143,47 @@ def tile_corners_world(grid: TileGrid, camera: PinholeCamera, world_from_camera:
 
 
 def pair_tests(corners: np.ndarray, positions: np.ndarray, normals: np.ndarray, frusta: list[LightFrustum],
-               with_npc: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
-    """The hemisphere and (``with_npc``) the NPC test of every (tile, light) pair in one Dr.Jit
-    kernel, one lane per pair: (tiles, M) bool each, None for the NPC test when skipped (see the
-    module docstring).
+               with_npc: bool = True, occupancy: tuple | None = None) -> tuple[np.ndarray, ...]:
+    """The hemisphere, (``with_npc``) the NPC and (``occupancy``) the occupancy test of every
+    (tile, light) pair in one Dr.Jit kernel, one lane per pair: (tiles, M) bool each, None for a
+    test skipped (see the module docstring). occupancy: the virtual maps' summed-area tables and
+    their blocks per side (:meth:`arlight.dnfi.shadow_maps.ShadowMaps.occupancy_sums`).
 
     Hemisphere: some corner of the tile frustum lies in front of the VAL's plane. NPC: the tile's
     centre segment, in the light's normalised projection coordinates, meets the unit box grown by
     the largest distance of a projected corner from that segment (a corner behind the light keeps
-    the pair: the projection breaks down there)."""
+    the pair: the projection breaks down there). Occupancy: the light has a frustum, and the
+    bounding square of the projected corners (the footprint of every point of the tile frustum,
+    a convex set in front of the light) meets a block holding an occluder, or a corner is behind
+    the light."""
     tiles, count = len(corners), len(positions)
     table = frusta_table(frusta)
     corner_data = device_arrays.floats(np.asarray(corners, np.float64).ravel())
     light_data = device_arrays.floats(np.concatenate([positions, normals, table], axis=1).ravel())
-    front, npc = _frozen_pair_tests(with_npc)(corner_data, light_data, tiles, count)
-    return np.asarray(front).reshape(tiles, count), None if npc is None else np.asarray(npc).reshape(tiles, count)
+    sums, blocks = (None, 0) if occupancy is None else occupancy
+    tests = _frozen_pair_tests(with_npc, occupancy is not None)(corner_data, light_data, sums, tiles, count, blocks)
+    return tuple(None if t is None else np.asarray(t).reshape(tiles, count) for t in tests)
 
 
 @functools.cache
-def _frozen_pair_tests(with_npc: bool):
-    """:func:`_pair_tests` with or without the NPC test, frozen (``dr.freeze``, made on first
-    use): traced once per tile and light count, not per frame."""
+def _frozen_pair_tests(with_npc: bool, with_occupancy: bool):
+    """:func:`_pair_tests` with or without the NPC and the occupancy test, frozen (``dr.freeze``,
+    made on first use): traced once per tile and light count, not per frame."""
     import drjit as dr
 
-    def pair_tests_of_kind(corner_data, light_data, tiles: int, count: int):
-        return _pair_tests(corner_data, light_data, tiles, count, with_npc)
+    def pair_tests_of_kind(corner_data, light_data, sums, tiles: int, count: int, blocks: int):
+        return _pair_tests(corner_data, light_data, sums if with_occupancy else None, tiles, count, blocks,
+                           with_npc or with_occupancy)
 
     return dr.freeze(pair_tests_of_kind)
 
 
-def _pair_tests(corner_data, light_data, tiles: int, count: int, with_npc: bool):
+def _pair_tests(corner_data, light_data, sums, tiles: int, count: int, blocks: int, with_npc: bool):
     """The kernel of :func:`pair_tests`: from the tiles' frustum corners ``corner_data`` (flat
     (tiles, 8, 3), world space) and the lights' positions, normals and frustum tables
-    ``light_data`` (flat (count, 22)), the hemisphere and (``with_npc``, else None) the NPC test
-    of each pair (mi.Bool each, tiles count lanes, tile-major)."""
+    ``light_data`` (flat (count, 22)), the hemisphere, (``with_npc``, else None) the NPC and
+    (``sums``, the occupancy's summed-area tables with ``blocks`` per side, else None) the
+    occupancy test of each pair (mi.Bool each, tiles count lanes, tile-major)."""
     mi = mitsuba()
     import drjit as dr
 
@@ -178,7 +197,7 @@ def _pair_tests(corner_data, light_data, tiles: int, count: int, with_npc: bool)
         front |= sum((c[a] - p[a]) * n[a] for a in range(3)) > 0
     if not with_npc:
         dr.eval(front)
-        return front, None
+        return front, None, None
     behind = mi.Bool(False)
     projected = []
     for c in corner:
@@ -202,8 +221,26 @@ def _pair_tests(corner_data, light_data, tiles: int, count: int, with_npc: bool)
         enter, leave = dr.maximum(enter, dr.minimum(t0, t1)), dr.minimum(leave, dr.maximum(t0, t1))
     meets = (enter <= leave) & (leave >= 0) & (enter <= 1)
     npc = meets | behind | (row[15] > 0.5)
-    dr.eval(front, npc)
-    return front, npc
+    if sums is None:
+        dr.eval(front, npc)
+        return front, npc, None
+    # the footprint's blocks, grown by a hair so that a texel on its edge stays in
+    square = [[projected[0][a], projected[0][a]] for a in range(2)]
+    for q in projected[1:]:
+        for a in range(2):
+            square[a] = [dr.minimum(square[a][0], q[a]), dr.maximum(square[a][1], q[a])]
+    first, last = [[dr.clip(mi.Int32(dr.floor((square[a][k] + (2 * k - 1) * 1e-4 + 1.0) * (0.5 * blocks))), 0, blocks - 1)
+                    for a in range(2)] for k in range(2)]
+    base = j * (blocks + 1) ** 2
+
+    def summed(r, c):
+        return dr.gather(mi.Float, sums, mi.UInt32(base + r * (blocks + 1) + c))
+
+    held = (summed(last[1] + 1, last[0] + 1) - summed(first[1], last[0] + 1) - summed(last[1] + 1, first[0])
+            + summed(first[1], first[0]))
+    occupied = (row[15] < 0.5) & (behind | (held > 0.5))
+    dr.eval(front, npc, occupied)
+    return front, npc, occupied
 
 
 FRUSTUM_FACES = np.array([(0, 1, 3), (4, 6, 7), (0, 2, 6), (1, 5, 7), (0, 4, 5), (2, 3, 7)])
@@ -334,11 +371,14 @@ def screen_bounds_mask(grid: TileGrid, camera: PinholeCamera, world_from_camera:
 
 def cull(strategy: Strategy, grid: TileGrid, camera: PinholeCamera, world_from_camera: np.ndarray,
          positions: np.ndarray, normals: np.ndarray, frusta: list[LightFrustum],
-         depth_bounds: bool = True) -> LightLists:
+         depth_bounds: bool = True, occupancy: tuple | None = None) -> LightLists:
     """The per-tile light lists of ``strategy`` for VALs at ``positions`` with ``normals`` (M, 3).
     depth_bounds: ``tll`` also drops the lights whose depth range misses the tile's depth bounds
     (the grid's surfaces, as a depth pre-pass gives them to forward shading); False keeps every
-    light that meets the tile's pyramid (for surfaces the grid's bounds do not hold)."""
+    light that meets the tile's pyramid (for surfaces the grid's bounds do not hold).
+    occupancy: for ``occupancy``, the virtual maps' summed-area tables and their blocks per side
+    (:meth:`arlight.dnfi.shadow_maps.ShadowMaps.occupancy_sums`); the grid must know its virtual
+    tiles."""
     count = len(positions)
     shows = np.isfinite(grid.z_min).ravel()
     if count == 0:
@@ -348,7 +388,7 @@ def cull(strategy: Strategy, grid: TileGrid, camera: PinholeCamera, world_from_c
     if strategy == "tll":  # forward shading: the whole pyramid of each tile, depth from the lists
         keep = screen_bounds_mask(grid, camera, world_from_camera, frusta) & shows[:, None]
         if depth_bounds:  # only pairs the tile frustum's tests keep need their exact range
-            front, npc = pair_tests(tile_corners_world(grid, camera, world_from_camera), positions, normals, frusta)
+            front, npc, _ = pair_tests(tile_corners_world(grid, camera, world_from_camera), positions, normals, frusta)
             keep &= front & npc
         z_start, z_end = tll_ranges(grid, camera, world_from_camera, frusta, keep)
         keep = z_end >= z_start
@@ -356,11 +396,16 @@ def cull(strategy: Strategy, grid: TileGrid, camera: PinholeCamera, world_from_c
             keep &= ((z_start.astype(np.float32) <= grid.z_max.ravel()[:, None])
                      & (z_end.astype(np.float32) >= grid.z_min.ravel()[:, None]))
         return LightLists.from_mask(keep & shows[:, None], np.maximum(z_start, 0.0), z_end)
-    if strategy not in ("hemisphere", "npc"):
+    if strategy not in ("hemisphere", "npc", "occupancy"):
         raise ValueError(f"unknown culling {strategy!r}: use {', '.join(STRATEGIES)}")
+    if strategy == "occupancy" and (occupancy is None or grid.virtual is None):
+        raise ValueError("occupancy culling needs the virtual maps' occupancy and the grid's virtual tiles")
     corners = tile_corners_world(grid, camera, world_from_camera)
-    front, npc = pair_tests(corners, positions, normals, frusta, strategy == "npc")
+    front, npc, occupied = pair_tests(corners, positions, normals, frusta, strategy != "hemisphere",
+                                      occupancy if strategy == "occupancy" else None)
     keep = front & shows[:, None]
-    if strategy == "npc":
+    if strategy != "hemisphere":
         keep &= npc
+    if occupied is not None:  # a tile with a virtual surface needs every light that lights it
+        keep &= occupied | grid.virtual.ravel()[:, None]
     return LightLists.from_mask(keep)

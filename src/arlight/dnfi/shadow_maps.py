@@ -15,6 +15,7 @@ outside a light's frustum V-hat is 1, as no virtual object is there to shadow it
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -153,6 +154,7 @@ def render_depths(frusta: list[LightFrustum], scene, resolution: int, clamp_near
 
 
 RAY_START = 0.02  # metres from a VAL where its real shadow rays begin (a VAL sits on its surface)
+OCCUPANCY_BLOCKS = 16  # blocks per side of the virtual maps' occupancy (ShadowMaps.occupancy_sums)
 
 
 class ShadowMaps:
@@ -172,6 +174,7 @@ class ShadowMaps:
         self._moved_frame = np.zeros(0, np.int64)  # the update in which each light last moved
         self._frame = 0
         self._device = None  # device copies of the maps, made on demand after each change
+        self._occupancy = None  # the virtual maps' occupancy sums, likewise
 
     def update(self, positions: np.ndarray, slices_per_frame: int | None = 1) -> list[int]:
         """Follow the model's VAL positions ``(M, 3)``: refit the frusta and re-render up to
@@ -211,14 +214,35 @@ class ShadowMaps:
             self.made_at[lights] = positions[lights]
             chosen += lights
         if chosen or self._device is None or len(self.made_at) * self.resolution**2 != self._device[2]:
-            self._device = None
+            self._device = self._occupancy = None
         return sorted(chosen)
 
     def clear(self) -> None:
         """Empty every map: nothing casts a shadow (until lights move and maps are re-rendered)."""
         self.real[:] = np.inf
         self.virtual[:] = np.inf
-        self._device = None
+        self._device = self._occupancy = None
+
+    @property
+    def occupancy_blocks(self) -> int:
+        """Blocks per side of :meth:`occupancy_sums`: OCCUPANCY_BLOCKS, or the largest divisor of
+        the resolution it shares."""
+        return math.gcd(self.resolution, OCCUPANCY_BLOCKS)
+
+    def occupancy_sums(self):
+        """Where the virtual maps hold an occluder, for culling (``occupancy`` in
+        :mod:`arlight.dnfi.light_culling`): each map cut into OCCUPANCY_BLOCKS^2 blocks, 1 where a
+        texel of the block saw a virtual surface, as summed-area tables (M, B + 1, B + 1) with a
+        zero first row and column, flat on the device (mi.Float); made on demand after each change
+        of the maps."""
+        if self._occupancy is None:
+            blocks = self.occupancy_blocks
+            side = self.resolution // blocks
+            held = np.isfinite(self.virtual).reshape(len(self.virtual), blocks, side, blocks, side).any(axis=(2, 4))
+            sums = np.zeros((len(self.virtual), blocks + 1, blocks + 1), np.float32)
+            sums[:, 1:, 1:] = held.cumsum(axis=1).cumsum(axis=2)
+            self._occupancy = device_arrays.floats(sums.ravel())
+        return self._occupancy
 
     def device_maps(self):
         """The real and the virtual maps as flat device arrays, 'nothing hit' as 3e38."""

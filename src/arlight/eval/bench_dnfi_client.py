@@ -42,7 +42,7 @@ from arlight.world.groundtruth import AugmentationTruth
 from arlight.world.mobile_capture import pinhole_for
 from arlight.world.renderer import RenderSettings
 
-STRATEGIES = ("hemisphere", "npc", "tll")
+STRATEGIES = ("hemisphere", "npc", "occupancy", "tll")
 KERNELS = {"early_out": True, "thesis": False}  # shade()'s early_out
 log = logging.getLogger(__name__)
 
@@ -154,7 +154,7 @@ def culling_gains(per_strategy: dict) -> dict:
     the start) and its ``speedup_at_start`` and ``overhead_at_full`` against the hemisphere
     test, of the whole frame and (``_light_pass``) of culling and shading alone."""
     base = per_strategy["hemisphere"]
-    best = min(("npc", "tll"), key=lambda s: per_strategy[s][0]["frame_ms"])
+    best = min(STRATEGIES[1:], key=lambda s: per_strategy[s][0]["frame_ms"])
     gains = {"frames": per_strategy, "best": best}
     for name in ("frame_ms", "light_ms"):
         suffix = "" if name == "frame_ms" else "_light_pass"
