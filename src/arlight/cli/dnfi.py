@@ -112,7 +112,7 @@ def render_command(
     scene: str = typer.Option("cornell", help="The scene the model was extracted from (built-in name or TOML)."),
     camera_path_file: Path = typer.Option(None, "--camera-path", help="JSON list of 4x4 camera poses."),
     frames: int = typer.Option(8, min=1, help="Frames of the default approach animation."),
-    culling: str = typer.Option("npc", help=f"Light culling: {', '.join(STRATEGIES)}."),
+    culling: str = typer.Option("occupancy", help=f"Light culling: {', '.join(STRATEGIES)}."),
     resolution: str = typer.Option("960x540", help="Client image WIDTHxHEIGHT."),
     tile: int = typer.Option(16, min=8, max=32, help="Tile size in pixels."),
     material: str = typer.Option("lambert", help="Virtual objects' material: lambert, phong, metal or glass (thesis 5.4.6)."),

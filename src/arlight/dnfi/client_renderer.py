@@ -44,7 +44,7 @@ class ClientSettings:
     False runs the thesis's shader, which reads both maps at every pair facing the light (the
     same image, more lookups: the baseline of the thesis's culling speed-ups)."""
 
-    culling: Strategy = "npc"
+    culling: Strategy = "occupancy"
     material: ObjectMaterial = ObjectMaterial()
     alpha: float = 1.0
     layers: int = 4
