@@ -154,7 +154,7 @@ def render_depths(frusta: list[LightFrustum], scene, resolution: int, clamp_near
 
 
 RAY_START = 0.02  # metres from a VAL where its real shadow rays begin (a VAL sits on its surface)
-OCCUPANCY_BLOCKS = 16  # blocks per side of the virtual maps' occupancy (ShadowMaps.occupancy_sums)
+OCCUPANCY_BLOCKS = 32  # blocks per side of the virtual maps' occupancy (ShadowMaps.occupancy_sums)
 
 
 class ShadowMaps:
