@@ -126,7 +126,9 @@ def test_tile_grid_bounds_counts_and_spreads_like_a_loop_over_its_tiles():
     depth = rng.uniform(0.5, 4.0, (37, 53)).astype(np.float32)  # partial tiles at the right and the bottom
     depth[rng.uniform(size=depth.shape) < 0.3] = np.inf
     depth[:16, :16] = np.inf  # a tile that shows nothing
-    grid = TileGrid.from_depth(depth, 16)
+    virtual = np.zeros(depth.shape, bool)
+    virtual[20, 40] = virtual[36, 3] = True  # one pixel in each of two tiles, one of them partial
+    grid = TileGrid.from_depth(depth, 16, virtual)
     mask = rng.uniform(size=depth.shape) < 0.5
     per_tile = rng.integers(0, 9, (grid.rows, grid.columns))
     assert (grid.rows, grid.columns) == (3, 4)
@@ -140,7 +142,8 @@ def test_tile_grid_bounds_counts_and_spreads_like_a_loop_over_its_tiles():
             assert grid.z_max[r, c] == (surfaces.max() if surfaces.size else -np.inf)
             assert counts[r, c] == mask[r * 16:(r + 1) * 16, c * 16:(c + 1) * 16].sum()
             assert (spread[r * 16:(r + 1) * 16, c * 16:(c + 1) * 16] == per_tile[r, c]).all()
-    assert spread.shape == depth.shape
+            assert grid.virtual[r, c] == virtual[r * 16:(r + 1) * 16, c * 16:(c + 1) * 16].any()
+    assert spread.shape == depth.shape and grid.virtual.sum() == 2
 
 
 def test_tiled_light_list_ranges_are_the_depth_extremes_of_the_light_frustum_in_the_tile():

@@ -68,10 +68,12 @@ class TileGrid:
         padded[:h, :w] = depth
         z_min = _tile_reduce(padded, rows, columns, np.min)
         z_max = _tile_reduce(np.where(padded < np.inf, padded, -np.inf), rows, columns, np.max)
-        grid = cls(tile, columns, rows, z_min.astype(np.float64), z_max.astype(np.float64))
-        if virtual is not None:
-            grid.virtual = grid.count(virtual) > 0
-        return grid
+        shows_virtual = None
+        if virtual is not None:  # np.max of bools: a quarter of the time of counting them
+            padded_virtual = np.zeros((rows * tile, columns * tile), bool)
+            padded_virtual[:h, :w] = virtual
+            shows_virtual = _tile_reduce(padded_virtual, rows, columns, np.max)
+        return cls(tile, columns, rows, z_min.astype(np.float64), z_max.astype(np.float64), shows_virtual)
 
     def spread(self, per_tile: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
         """A value per tile (rows, columns) given to each of its pixels: (H, W) for an image of
