@@ -64,7 +64,9 @@ def test_a_coat_is_the_share_of_a_dielectrics_reflectance_that_the_gloss_reflect
     keys = cell_keys(centres[:3], cell)
     order = np.argsort(keys)
     gloss = SurfaceGloss(cell, 0.07, keys[order], np.float32([0.0, 0.02, 0.08])[order], 4, True)
-    np.testing.assert_allclose(gloss.coat(centres), [0.0, 0.02 / DIELECTRIC_F0, 1.0, 0.0], rtol=1e-6)
+    specular, coat = gloss.at_and_coat(centres, np.ones(len(centres)))
+    np.testing.assert_allclose(coat, [0.0, 0.02 / DIELECTRIC_F0, 1.0, 0.0], rtol=1e-6)
+    np.testing.assert_allclose(specular, gloss.at(centres, np.ones(len(centres))))
 
 
 def blocked_transmission_share(origin: np.ndarray, centre: np.ndarray, radius: float, count: int = 2_000_000) -> float:

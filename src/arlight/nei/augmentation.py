@@ -205,15 +205,15 @@ class Augmenter:
                 coverage_sum += mask
             background = np.flatnonzero(~mask & (depth > 0))
             points, point_normals, point_views = (rows.take(a, background) for a in (positions, normals, towards_eye))
-            specular = np.zeros(len(background)) if self.gloss is None else self.gloss.at(
+            specular, coat = (np.zeros(len(background)), None) if self.gloss is None else self.gloss.at_and_coat(
                 points, np.einsum("ij,ij->i", point_views, point_normals))
+            coat = coat if s.coat_transmission else None  # a glossy surface's coat
             with t.step("differential_background"):
                 plan = DifferentialPlan.draw(points, point_normals, self.obj.volume, q.differential_samples, q.cache,
                                              base + 1, s.offset, self.environment.horizon)
                 shadow_rays = None if self.lights is None else LightShadowPlan.draw(
                     points, point_normals, self.lights, self.obj.volume, s.light_samples, base + 4, s.offset)
             affected = plan.affected if shadow_rays is None else plan.affected | shadow_rays.affected
-            coat = None if self.gloss is None or not s.coat_transmission else self.gloss.coat(points)
             with t.step("material_estimation"):
                 rho = np.zeros((len(background), 3))
                 changed = background[affected]

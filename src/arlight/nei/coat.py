@@ -30,7 +30,7 @@ def coat_transmission(coat, cosine):
     through at normal incidence, 0.84 at 70 degrees and 0.59 at 80 (as Mitsuba's plastic and
     roughplastic, of which the office's table top is made, do); a surface reflecting k_s F into
     its gloss keeps the rest for its diffuse layer, so its coat is k_s / F0 at most 1
-    (:meth:`arlight.nei.surface_gloss.SurfaceGloss.coat`)."""
+    (:meth:`arlight.nei.surface_gloss.SurfaceGloss.at_and_coat`)."""
     import drjit as dr
 
     fresnel = DIELECTRIC_F0 + (1.0 - DIELECTRIC_F0) * dr.power(1.0 - dr.clip(cosine, 0.0, 1.0), 5)

@@ -99,7 +99,7 @@ class DifferentialPlan:
         lights: those lights (:class:`arlight.nei.light_sources.SampledLights`), sampled apart
         for the object's bounce too (:meth:`ObjectHit.bounce`). coat: ``(P,)`` in [0, 1], the
         share of a dielectric coat on each point (None: none;
-        :meth:`arlight.nei.surface_gloss.SurfaceGloss.coat`), whose rays count as much as it
+        :meth:`arlight.nei.surface_gloss.SurfaceGloss.at_and_coat`), whose rays count as much as it
         lets through to the diffuse layer (:func:`arlight.nei.coat.coat_transmission`)."""
         import drjit as dr
 

@@ -173,7 +173,7 @@ def light_irradiance(positions: np.ndarray, normals: np.ndarray, lights: DeviceL
     at P points (positions, unit normals ``(P, 3)``), from ``samples`` shadow rays each, drawn in
     proportion to the lights' power; ``visibility`` (DIT or VCT) tells whether a real surface
     hides a light. coat: ``(P,)`` in [0, 1], the share of a dielectric coat on each point
-    (None: none; :meth:`arlight.nei.surface_gloss.SurfaceGloss.coat`), whose rays count as much
+    (None: none; :meth:`arlight.nei.surface_gloss.SurfaceGloss.at_and_coat`), whose rays count as much
     as it lets through to the diffuse layer (:func:`arlight.nei.coat.coat_transmission`)."""
     import drjit as dr
 
@@ -249,7 +249,7 @@ class LightShadowPlan:
         ``environment`` (its distance along the ray; DIT or VCT, not EM, whose distances are the
         impostor centre's) sees the light: a real surface in front of it hides it from the point
         whether or not the object is there. coat: ``(P,)`` in [0, 1], the share of a dielectric
-        coat on each point (None: none; :meth:`arlight.nei.surface_gloss.SurfaceGloss.coat`),
+        coat on each point (None: none; :meth:`arlight.nei.surface_gloss.SurfaceGloss.at_and_coat`),
         whose rays count as much as it lets through to the diffuse layer
         (:func:`arlight.nei.coat.coat_transmission`)."""
         import drjit as dr

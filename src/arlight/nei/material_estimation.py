@@ -25,7 +25,7 @@ def estimate_reflectance(positions: np.ndarray, normals: np.ndarray, observed: n
     ``(P, 3)`` what lights sampled apart add to the cones' mean radiance (E / pi; see
     :func:`arlight.nei.light_sources.light_irradiance`), the environment then holding the rest.
     coat: ``(P,)`` in [0, 1], the share of a dielectric coat on each point (None: none;
-    :meth:`arlight.nei.surface_gloss.SurfaceGloss.coat`), whose cones count as much as it lets
+    :meth:`arlight.nei.surface_gloss.SurfaceGloss.at_and_coat`), whose cones count as much as it lets
     through to the diffuse layer (:func:`arlight.nei.coat.coat_transmission`); ``lights``
     must be weighted so as well.
 

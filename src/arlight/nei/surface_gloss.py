@@ -132,18 +132,23 @@ class SurfaceGloss:
         """k_s (P,) at points ``positions`` (P, 3), metres, seen from views at the cosines
         ``facing`` (P,) to their normals (needed where :attr:`fresnel`; the product with the
         curve at most 1); 0 in cells nothing was fitted to."""
-        specular = self._fitted(positions)
+        return self._towards(self._fitted(positions), facing)
+
+    def at_and_coat(self, positions: np.ndarray, facing: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`at`, and the share of a full dielectric coat (IOR 1.5) at the same points, from
+        one lookup (8 ms for the 58k pixels of a 320x180 frame): k_s at normal incidence over
+        DIELECTRIC_F0, at most 1 (:func:`arlight.nei.coat.coat_transmission`; a faint false
+        alarm on a matte floor has a faint coat), 0 in matte cells. (P,) each."""
+        fitted = self._fitted(positions)
+        return self._towards(fitted, facing), np.minimum(fitted / DIELECTRIC_F0, 1.0)
+
+    def _towards(self, fitted: np.ndarray, facing: np.ndarray | None) -> np.ndarray:
+        """The cells' k_s ``fitted`` (P,) towards views at the cosines ``facing`` (P,)."""
         if not self.fresnel:
-            return specular
+            return fitted
         if facing is None:
             raise ValueError("this gloss follows the Fresnel curve: SurfaceGloss.at needs the view cosines (facing)")
-        return np.minimum(specular * fresnel_shape(facing), 1.0)  # never more than all the light in the cone
-
-    def coat(self, positions: np.ndarray) -> np.ndarray:
-        """The share of a full dielectric coat (IOR 1.5) at points ``positions`` (P, 3), metres:
-        k_s at normal incidence over DIELECTRIC_F0, at most 1 (:func:`arlight.nei.coat.coat_transmission`;
-        a faint false alarm on a matte floor has a faint coat); 0 in matte cells."""
-        return np.minimum(self._fitted(positions) / DIELECTRIC_F0, 1.0)
+        return np.minimum(fitted * fresnel_shape(facing), 1.0)  # never more than all the light in the cone
 
     def _fitted(self, positions: np.ndarray) -> np.ndarray:
         """The fitted k_s (P,) float64 of the cells of ``positions`` (P, 3); 0 where none was."""
