@@ -12,6 +12,7 @@ from arlight.core.pointcloud_io import PointCloud
 from arlight.nei.clipped_lights import (
     RecoverySettings,
     clipped_lights,
+    colour_groups,
     fit_gains,
     hemisphere_lattice,
     light_patches,
@@ -67,8 +68,8 @@ def test_recovered_gains_give_back_the_lights_true_brightness(cornell):
     assert len(recovery.lights) == 2  # the ceiling light and the window
     for light in recovery.lights:
         true_gain = luminance(truth[light.indices]).sum() / luminance(cloud.radiance[light.indices]).sum()
-        # over five sample sets: the ceiling light 5.2 to 5.6 (true 6.0), the window 1.0 (true
-        # 1.2); as captured, the gains are 1
+        # the ceiling light 4.9 (true 6.0; 4.7 with the fit's seed 1, and 5.2 to 5.6 over five
+        # sample sets before the colour groups), the window 1.0 (true 1.2); as captured, 1
         assert light.gain == pytest.approx(true_gain, rel=0.25), light.centre
         assert np.allclose(recovered.radiance[light.indices], cloud.radiance[light.indices] * light.gain, rtol=1e-5)
     ceiling = max(recovery.lights, key=lambda light: light.centre[1])
@@ -121,6 +122,33 @@ def test_gains_come_back_from_shading_and_a_light_the_shading_ignores_keeps_1():
     gains = fit_gains(observed, rest, lights, patch, RecoverySettings())
     assert gains[0] == pytest.approx(3.0, rel=0.1)
     assert gains[1] == 1.0
+
+
+def test_patches_of_one_colour_tell_a_gain_that_flatness_within_patches_cannot():
+    """300 patches of 24 points in 6 materials (5 % texture), each patch lit evenly (no falloff
+    within it) by the rest of the room and by light 0 at 3x its captured radiance, in shares that
+    change from patch to patch: within each patch every gain is as flat as any other, so alone the
+    fit keeps 1; with the materials as groups the gain comes back."""
+    rng = np.random.default_rng(5)
+    patch = np.repeat(np.arange(300), 24)
+    material = rng.integers(0, 6, 300)
+    rest = rng.uniform(0.2, 1.0, 300)[patch]
+    lights = rng.uniform(0.0, 1.0, (300, 1))[patch]
+    observed = rng.uniform(0.2, 0.8, 6)[material][patch] * rng.lognormal(0.0, 0.05, len(patch)) * (
+        rest + 3.0 * lights[:, 0])
+    assert fit_gains(observed, rest, lights, patch, RecoverySettings())[0] == 1.0
+    assert fit_gains(observed, rest, lights, patch, RecoverySettings(), material)[0] == pytest.approx(3.0, rel=0.05)
+
+
+def test_colour_groups_follow_the_chromaticity_not_the_brightness():
+    rng = np.random.default_rng(6)
+    kind = np.repeat(np.arange(3), 40)
+    colours = np.array([[0.6, 0.2, 0.1], [0.2, 0.5, 0.2], [0.5, 0.5, 0.5]])[kind] * rng.uniform(0.05, 2.0, (120, 1))
+    group = colour_groups(colours, 3, np.random.default_rng(0))
+    assert len(np.unique(group)) == 3
+    for k in range(3):  # each colour one group, whatever its brightness
+        assert len(np.unique(group[kind == k])) == 1
+    assert colour_groups(colours, 0, np.random.default_rng(0)) is None
 
 
 def test_light_patches_keep_the_lights_power_and_where_it_is():

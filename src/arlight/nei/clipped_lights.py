@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse
 from scipy import optimize
+from scipy.cluster.vq import kmeans2
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
@@ -57,9 +58,12 @@ class RecoverySettings:
     light, its few samples and its directional emission are the coarsest part of the model);
     patch_radius, patch_spacing (metres) and patch_points: the patches of one surface whose
     reflectance is made flat, drawn from a random pool of ``pool`` samples; directions: cones
-    per point for E_rest; light_points: shadow rays per point and light; loss_scale: the Cauchy loss's scale (log reflectance); significance:
-    the share of the loss a light's gain must explain to be kept (:func:`fit_gains`); max_gain:
-    the largest gain tried; volume_resolution: voxels along the room's longest side, at most
+    per point for E_rest; light_points: shadow rays per point and light; loss_scale: the Cauchy
+    loss's scale (log reflectance); colour_groups: the patches are grouped by the chromaticity of
+    their mean colour into this many groups (k-means), within which their mean reflectances
+    should agree (0: each patch's mean is free; :func:`fit_gains`); significance: the share of
+    the loss a light's gain must explain to be kept (:func:`fit_gains`); max_gain: the largest
+    gain tried; volume_resolution: voxels along the room's longest side, at most
     (:func:`closed_resolution`)."""
 
     link: float = 0.05
@@ -72,6 +76,7 @@ class RecoverySettings:
     directions: int = 64
     light_points: int = 96
     loss_scale: float = 0.15
+    colour_groups: int = 32
     significance: float = 0.01
     max_gain: float = 50.0
     volume_resolution: int = 256
@@ -225,22 +230,41 @@ def light_patches(cloud: PointCloud, samples: np.ndarray, area: np.ndarray,
 
 
 def fit_gains(observed: np.ndarray, rest: np.ndarray, lights: np.ndarray, patch: np.ndarray,
-              s: RecoverySettings) -> np.ndarray:
+              s: RecoverySettings, group: np.ndarray | None = None) -> np.ndarray:
     """The gains (K,) in [1, s.max_gain] that make log(observed / (rest + lights @ gains)) flattest
     within each patch (Cauchy loss of the deviations from the patch means): observed and rest
-    (F,) luminances, lights (F, K), patch (F,) ints. A light whose gain going back to 1 would cost
-    less than ``s.significance`` of the loss at gains 1 keeps 1, and the others are fitted again:
-    the shading barely depends on it, so its gain would be whatever the noise asks for (on a real
-    7-Scenes kitchen, 19 clusters of saturated samples, white cabinets among them, and three went
-    to the bound of 50 for less than 0.2 %; the office's window and ceiling panel cost 3.0 and
-    4.9 %, the Cornell room's light 15 %)."""
+    (F,) luminances, lights (F, K), patch (F,) ints. group: (patches,) ints, patches whose colour
+    says they are of one material (:func:`colour_groups`): the deviations of their means from
+    their group's mean enter the same loss, each counted as many times as its patch has points.
+    A light whose gain going back to 1 would cost less than ``s.significance`` of the loss at
+    gains 1 keeps 1, and the others are fitted again: the shading barely depends on it, so its
+    gain would be whatever the noise asks for (on a real 7-Scenes kitchen, 19 clusters of
+    saturated samples, white cabinets among them, and three went to the bound of 50 for less than
+    0.2 %; the office's window and ceiling panel cost 3.0 and 4.9 %, the Cornell room's light
+    15 %).
+
+    The flatness within patches alone tells the gains apart only faintly: on the office its loss
+    at the true gains (3.14, 4.02) was 1.4 % above its minimum at (2.15, 4.27). Across patches of
+    one colour, as colour Retinex has it (a change of reflectance comes with a change of colour,
+    a change of shading does not), the lights' falloff over metres is seen too: the groups' loss
+    was 20 to 25 % lower at the true gains than at those, and the fit with both gives (3.01,
+    4.09)."""
     count = np.bincount(patch).astype(np.float64)
     free = np.ones(lights.shape[1], bool)
+    groups = 0 if group is None else int(group.max()) + 1
+    group_size = np.bincount(group, minlength=groups).astype(np.float64) if groups else None
+
+    def cauchy(x: np.ndarray) -> np.ndarray:
+        return np.log1p((x / s.loss_scale) ** 2)
 
     def loss(log_gains: np.ndarray) -> float:
         residual = np.log(observed) - np.log(np.maximum(rest + lights @ np.exp(log_gains), 1e-9))
-        deviation = residual - (np.bincount(patch, residual) / count)[patch]
-        return float(np.sum(np.log1p((deviation / s.loss_scale) ** 2)))
+        means = np.bincount(patch, residual) / count
+        total = float(np.sum(cauchy(residual - means[patch])))
+        if groups:
+            group_means = np.bincount(group, means, minlength=groups) / np.maximum(group_size, 1.0)
+            total += float(np.sum(count * cauchy(means - group_means[group])))
+        return total
 
     at_one = loss(np.zeros(lights.shape[1]))
     log_gains = np.zeros(lights.shape[1])
@@ -267,6 +291,17 @@ def fit_gains(observed: np.ndarray, rest: np.ndarray, lights: np.ndarray, patch:
         free[weak] = False
     log_gains[~free] = 0.0
     return np.exp(log_gains)
+
+
+def colour_groups(colours: np.ndarray, groups: int, rng: np.random.Generator) -> np.ndarray | None:
+    """The patches' mean colours (P, 3) grouped by chromaticity, log(c / mean(c)), into
+    ``groups`` k-means groups: (P,) ints (None for 0 groups or fewer patches than twice that)."""
+    if groups <= 0 or len(colours) < 2 * groups:
+        return None
+    positive = np.maximum(np.asarray(colours, np.float64), 1e-6)
+    chromaticity = np.log(positive / positive.mean(axis=1, keepdims=True))
+    _, label = kmeans2(chromaticity, groups, minit="++", seed=rng)
+    return np.unique(label, return_inverse=True)[1].ravel()  # empty groups left out
 
 
 def closed_resolution(cloud: PointCloud, s: RecoverySettings, rng: np.random.Generator) -> int:
@@ -310,7 +345,9 @@ def recover_clipped_lights(cloud: PointCloud, settings: RecoverySettings = Recov
         start += len(samples)
         per_light.append(luminance(patch_irradiance(tracer, at, facing,
                                                     *light_patches(cloud, samples, share, s.light_points))))
-    gains = fit_gains(observed, rest, np.stack(per_light, axis=1), patch, s)
+    count = np.bincount(patch).astype(np.float64)[:, None]
+    colours = np.stack([np.bincount(patch, cloud.radiance[members, c]) for c in range(3)], axis=1) / count
+    gains = fit_gains(observed, rest, np.stack(per_light, axis=1), patch, s, colour_groups(colours, s.colour_groups, rng))
     return apply_gains(cloud, lights, gains, len(members), int(patch.max()) + 1)
 
 
