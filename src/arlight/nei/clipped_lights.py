@@ -20,9 +20,13 @@ the surface itself, the voxel march stopped in the light's own voxels short of i
 the rays to the office's lights came out blocked that a ray cast in the true scene found open;
 aimed off it, 0.5 to 1.3 %).
 
-On the office (``arlight bench nei-render``): window gain 2.15, ceiling panel 4.27 (true power
-over captured: 3.14 and 4.02); DIT's difference-image error 47.1 -> 33.1 %, the object's 43.8 ->
-24.1 % (:mod:`arlight.eval.bench_nei_render`, docs/rendering.md).
+Across patches, those of one colour should have one reflectance (colour Retinex): the patches'
+means, grouped by their chromaticity, join the loss (:func:`fit_gains`).
+
+On the office (``arlight bench nei-render``): window gain 2.91, ceiling panel 3.95 (true power
+over captured: 3.14 and 4.02; 2.15 and 4.27 without the colour groups); DIT's difference-image
+error 46.4 -> 32.0 %, the object's 43.8 -> 16.4 % (:mod:`arlight.eval.bench_nei_render`,
+docs/rendering.md).
 """
 
 from __future__ import annotations
