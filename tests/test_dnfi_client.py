@@ -101,7 +101,7 @@ def test_occupancy_keeps_every_pair_whose_tile_a_virtual_object_shadows(client):
     grid = TileGrid.from_depth(gbuffer.depth, tile, gbuffer.virtual)
     corners = tile_corners_world(grid, renderer.camera, pose)
     _, npc, occupied = pair_tests(corners, model.positions, model.normals, maps.frusta, True,
-                                  (maps.occupancy_sums(), maps.occupancy_blocks))
+                                  maps.occupancy())
     h, w = gbuffer.depth.shape
     pixel = np.flatnonzero(np.isfinite(gbuffer.depth.ravel()) & ~gbuffer.virtual.ravel())
     tile_of = (pixel // w // tile) * grid.columns + (pixel % w) // tile

@@ -131,7 +131,7 @@ class ClientRenderer:
         with self.timer.step("culling"):
             strategy = culling or self.settings.culling
             grid = TileGrid.from_depth(gbuffer.depth, self.settings.tile, gbuffer.virtual)
-            occupancy = (self.maps.occupancy_sums(), self.maps.occupancy_blocks) if strategy == "occupancy" else None
+            occupancy = self.maps.occupancy() if strategy == "occupancy" else None
             lists = cull(strategy, grid, self.camera, world_from_camera, model.positions.astype(np.float64),
                          model.normals.astype(np.float64), self.maps.frusta, occupancy=occupancy)
         materials, eye = [o.material for o in self.objects], world_from_camera[:3, 3]

@@ -64,15 +64,12 @@ class TileGrid:
         the mask (H, W) bool of its virtual pixels."""
         h, w = depth.shape
         rows, columns = -(-h // tile), -(-w // tile)
-        padded = np.full((rows * tile, columns * tile), np.inf, np.float32)
-        padded[:h, :w] = depth
+        padded = _padded(depth, tile, rows, columns, np.inf, np.float32)
         z_min = _tile_reduce(padded, rows, columns, np.min)
         z_max = _tile_reduce(np.where(padded < np.inf, padded, -np.inf), rows, columns, np.max)
-        shows_virtual = None
-        if virtual is not None:  # np.max of bools: a quarter of the time of counting them
-            padded_virtual = np.zeros((rows * tile, columns * tile), bool)
-            padded_virtual[:h, :w] = virtual
-            shows_virtual = _tile_reduce(padded_virtual, rows, columns, np.max)
+        # np.max of bools: a quarter of the time of counting them
+        shows_virtual = None if virtual is None else _tile_reduce(_padded(virtual, tile, rows, columns, False, bool),
+                                                                  rows, columns, np.max)
         return cls(tile, columns, rows, z_min.astype(np.float64), z_max.astype(np.float64), shows_virtual)
 
     def spread(self, per_tile: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -83,9 +80,7 @@ class TileGrid:
 
     def count(self, mask: np.ndarray) -> np.ndarray:
         """The pixels of each tile that ``mask`` (H, W) bool holds: (rows, columns) int64."""
-        h, w = mask.shape
-        padded = np.zeros((self.rows * self.tile, self.columns * self.tile), np.uint8)
-        padded[:h, :w] = mask
+        padded = _padded(mask, self.tile, self.rows, self.columns, 0, np.uint8)
         return _tile_reduce(padded, self.rows, self.columns, functools.partial(np.sum, dtype=np.int64))
 
     def corner_rays(self, camera: PinholeCamera) -> np.ndarray:
@@ -96,6 +91,15 @@ class TileGrid:
         xs = np.stack([x0, x1, x1, x0], axis=1)
         ys = np.stack([y0, y0, y1, y1], axis=1)
         return np.stack([(xs - camera.cx) / camera.fx, (ys - camera.cy) / camera.fy, np.ones_like(xs)], axis=2)
+
+
+def _padded(image: np.ndarray, tile: int, rows: int, columns: int, fill, dtype) -> np.ndarray:
+    """An image (H, W) in the top-left corner of one of whole tiles of side ``tile``, (rows tile,
+    columns tile) of ``dtype``, the rest ``fill``."""
+    h, w = image.shape
+    padded = np.full((rows * tile, columns * tile), fill, dtype)
+    padded[:h, :w] = image
+    return padded
 
 
 def _tile_reduce(image: np.ndarray, rows: int, columns: int, reduce) -> np.ndarray:
@@ -149,7 +153,7 @@ def pair_tests(corners: np.ndarray, positions: np.ndarray, normals: np.ndarray, 
     """The hemisphere, (``with_npc``) the NPC and (``occupancy``) the occupancy test of every
     (tile, light) pair in one Dr.Jit kernel, one lane per pair: (tiles, M) bool each, None for a
     test skipped (see the module docstring). occupancy: the virtual maps' summed-area tables and
-    their blocks per side (:meth:`arlight.dnfi.shadow_maps.ShadowMaps.occupancy_sums`).
+    their blocks per side (:meth:`arlight.dnfi.shadow_maps.ShadowMaps.occupancy`).
 
     Hemisphere: some corner of the tile frustum lies in front of the VAL's plane. NPC: the tile's
     centre segment, in the light's normalised projection coordinates, meets the unit box grown by
@@ -379,7 +383,7 @@ def cull(strategy: Strategy, grid: TileGrid, camera: PinholeCamera, world_from_c
     (the grid's surfaces, as a depth pre-pass gives them to forward shading); False keeps every
     light that meets the tile's pyramid (for surfaces the grid's bounds do not hold).
     occupancy: for ``occupancy``, the virtual maps' summed-area tables and their blocks per side
-    (:meth:`arlight.dnfi.shadow_maps.ShadowMaps.occupancy_sums`); the grid must know its virtual
+    (:meth:`arlight.dnfi.shadow_maps.ShadowMaps.occupancy`); the grid must know its virtual
     tiles."""
     count = len(positions)
     shows = np.isfinite(grid.z_min).ravel()

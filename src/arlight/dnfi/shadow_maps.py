@@ -154,7 +154,7 @@ def render_depths(frusta: list[LightFrustum], scene, resolution: int, clamp_near
 
 
 RAY_START = 0.02  # metres from a VAL where its real shadow rays begin (a VAL sits on its surface)
-OCCUPANCY_BLOCKS = 32  # blocks per side of the virtual maps' occupancy (ShadowMaps.occupancy_sums)
+OCCUPANCY_BLOCKS = 32  # blocks per side of the virtual maps' occupancy (ShadowMaps.occupancy)
 
 
 class ShadowMaps:
@@ -223,25 +223,19 @@ class ShadowMaps:
         self.virtual[:] = np.inf
         self._device = self._occupancy = None
 
-    @property
-    def occupancy_blocks(self) -> int:
-        """Blocks per side of :meth:`occupancy_sums`: OCCUPANCY_BLOCKS, or the largest divisor of
-        the resolution it shares."""
-        return math.gcd(self.resolution, OCCUPANCY_BLOCKS)
-
-    def occupancy_sums(self):
+    def occupancy(self) -> tuple:
         """Where the virtual maps hold an occluder, for culling (``occupancy`` in
-        :mod:`arlight.dnfi.light_culling`): each map cut into OCCUPANCY_BLOCKS^2 blocks, 1 where a
-        texel of the block saw a virtual surface, as summed-area tables (M, B + 1, B + 1) with a
-        zero first row and column, flat on the device (mi.Float); made on demand after each change
-        of the maps."""
+        :mod:`arlight.dnfi.light_culling`): each map cut into B^2 blocks (B = OCCUPANCY_BLOCKS, or
+        the largest divisor of the resolution it shares), 1 where a texel of the block saw a
+        virtual surface, as summed-area tables (M, B + 1, B + 1) with a zero first row and column,
+        flat on the device (mi.Float), and B; made on demand after each change of the maps."""
         if self._occupancy is None:
-            blocks = self.occupancy_blocks
+            blocks = math.gcd(self.resolution, OCCUPANCY_BLOCKS)
             side = self.resolution // blocks
             held = np.isfinite(self.virtual).reshape(len(self.virtual), blocks, side, blocks, side).any(axis=(2, 4))
             sums = np.zeros((len(self.virtual), blocks + 1, blocks + 1), np.float32)
             sums[:, 1:, 1:] = held.cumsum(axis=1).cumsum(axis=2)
-            self._occupancy = device_arrays.floats(sums.ravel())
+            self._occupancy = (device_arrays.floats(sums.ravel()), blocks)
         return self._occupancy
 
     def device_maps(self):

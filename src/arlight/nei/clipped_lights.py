@@ -251,8 +251,8 @@ def fit_gains(observed: np.ndarray, rest: np.ndarray, lights: np.ndarray, patch:
     at the true gains (3.14, 4.02) was 1.4 % above its minimum at (2.15, 4.27). Across patches of
     one colour, as colour Retinex has it (a change of reflectance comes with a change of colour,
     a change of shading does not), the lights' falloff over metres is seen too: the groups' loss
-    was 20 to 25 % lower at the true gains than at those, and the fit with both gives (3.01,
-    4.09)."""
+    was 20 to 25 % lower at the true gains than at those, and the fit with both gives 2.87-3.00
+    and 3.56-3.95 (three seeds)."""
     count = np.bincount(patch).astype(np.float64)
     free = np.ones(lights.shape[1], bool)
     groups = 0 if group is None else int(group.max()) + 1
