@@ -1,6 +1,6 @@
 import numpy as np
 
-from arlight.eval.augmentation_metrics import difference_errors
+from arlight.eval.augmentation_metrics import convergence_errors, difference_errors
 from arlight.eval.bench_nei_render import time_to_error
 from arlight.world.groundtruth import AugmentationTruth
 from arlight.world.renderer import Render
@@ -45,6 +45,19 @@ def test_the_objects_own_pixels_do_not_count_as_a_change_of_its_surroundings():
     assert not (truth.changed_region() & (mask > 0)).any()
     half = difference_errors(0.5 * shadow_only, truth)["delta_rel_rmse"]
     assert abs(half - 0.5) < 0.01
+
+
+def test_convergence_error_measures_a_render_against_its_own_limit():
+    """Against its limit a render's error is its own deviation, whatever the truth's noise: zero
+    for the limit itself; a shadow 10 % deeper is 1/11 off a limit 10 % deeper still."""
+    truth, clean = noisy_truth(0.1)
+    truth.mask[40:50, 40:50] = 1.0
+    augmented = np.ones(clean.shape)
+    same = convergence_errors(clean, augmented, clean, augmented, truth)
+    assert same["delta_rel_rmse"] < 1e-12 and same["object_rel_rmse"] < 1e-12
+    deeper = convergence_errors(1.1 * clean, augmented, 1.21 * clean, 1.25 * augmented, truth)
+    assert np.isclose(deeper["delta_rel_rmse"], 0.11 / 1.21, rtol=1e-6)
+    assert np.isclose(deeper["object_rel_rmse"], 0.2, rtol=1e-6)
 
 
 def test_time_to_equal_error_follows_a_power_law_curve_exactly():

@@ -20,7 +20,9 @@ the Bunny's reflection in the table. Every entry but the thesis estimator's rend
 gloss, fitted once to the capture (:mod:`arlight.nei.surface_gloss`; ``surface_gloss`` says what
 was found); ``matte_surfaces`` renders the ``med`` entries with every real surface Lambertian.
 Difference images are compared as :mod:`arlight.eval.augmentation_metrics` describes (blurred
-alike, and with the truth's remaining variance taken out: ``*_noise_corrected``).
+alike, and with the truth's remaining variance taken out: ``*_noise_corrected``). Progressive
+dit/high (``progressive_dit_high``) is measured against the truth and, in ``to_limit``, against
+its own limit (64 passes with other seeds): what of its error is noise that more passes remove.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ from arlight.core.materials import ObjectMaterial
 from arlight.core.pointcloud_io import PointCloud
 from arlight.core.pose import invert, transform_points
 from arlight.core.timing import StepTimer
-from arlight.eval.augmentation_metrics import BLUR_PX, augmentation_errors, difference_errors
+from arlight.eval.augmentation_metrics import BLUR_PX, augmentation_errors, convergence_errors, difference_errors
 from arlight.eval.machine import machine_info
 from arlight.nei.acquisition import AcquisitionSettings
 from arlight.nei.augment_outputs import timing_figures
@@ -200,8 +202,10 @@ def render_entry(cloud, camera, obj, settings: AugmentSettings, frames: dict, tr
 
 def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tuple[int, int] = (320, 180),
         spp: int = 16, truth_spp: int = 512, eval_frames: tuple[int, ...] = (52, 56), repeats: int = 3,
-        progressive: tuple[int, ...] = (1, 4, 16)) -> dict:
-    """Run the benchmark; returns the figures (also written to ``out/nei-render.json``)."""
+        progressive: tuple[int, ...] = (1, 4, 16), limit_passes: int = 64) -> dict:
+    """Run the benchmark; returns the figures (also written to ``out/nei-render.json``).
+    progressive: the pass counts of progressive dit/high, each measured against the truth and
+    against its own limit, ``limit_passes`` passes with other seeds."""
     log.info("the simulated office scan and its reconstruction (renders cached after the first run)")
     scene, base_dir, capture, truth, cloud = simulate_office(out, scan_frames, orbit_frames, resolution, spp)
     placed = scene.virtual_objects[0]
@@ -270,25 +274,38 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
                                                               "object_rel_rmse", "delta_rel_rmse_per_seed",
                                                               "lambertian_world")}
     high = PRESETS["high"]
-    converging = []
-    for passes in progressive:  # every evaluated frame: the errors' means, and each frame's
+
+    def progressive_renders(passes: int, seed: int) -> tuple[dict, list]:
         settings = AugmentSettings(method="dit", quality=high, progressive=passes, acquisition=acquisition,
                                    recover_lights=False)
         log.info("progressive dit/high, %d passes", passes)
         augmenter = Augmenter(recovered, capture.camera, objects[tuple(high.object_volume)], settings, gloss=gloss)
-        per_frame, matte, seconds = {}, [], []
+        renders, seconds = {}, []
         for index, frame in frames.items():
             start = time.perf_counter()
-            result = augmenter.render(frame)
+            renders[index] = augmenter.render(frame, seed)
             seconds.append(time.perf_counter() - start)
-            per_frame[index] = augmentation_errors(result.delta, result.augmented_reference, truths[index], gains0)
-            matte.append(augmentation_errors(result.delta, result.augmented_reference, matte_truths[index], gains0))
+        return renders, seconds
+
+    limit, _ = progressive_renders(limit_passes, seed=1)
+    converging = []
+    for passes in progressive:  # every evaluated frame: the errors' means, and each frame's
+        renders, seconds = progressive_renders(passes, seed=0)
+        per_frame = {index: augmentation_errors(r.delta, r.augmented_reference, truths[index], gains0)
+                     for index, r in renders.items()}
+        matte = [augmentation_errors(r.delta, r.augmented_reference, matte_truths[index], gains0)
+                 for index, r in renders.items()]
+        to_limit = [convergence_errors(r.delta, r.augmented_reference, limit[index].delta,
+                                       limit[index].augmented_reference, truths[index]) for index, r in renders.items()]
         converging.append({"passes": passes, "seconds": float(np.median(seconds)), "per_frame": per_frame,
-                           **mean_errors(list(per_frame.values())), "lambertian_world": mean_errors(matte)})
+                           **mean_errors(list(per_frame.values())), "lambertian_world": mean_errors(matte),
+                           "to_limit": {key: float(np.mean([e[key] for e in to_limit]))
+                                        for key in ("delta_rel_rmse", "object_rel_rmse")}})
     return {"machine": machine_info(), "backend": machine_info()["backend"], "resolution": list(resolution),
             "capture": {"scan_frames": scan_frames, "orbit_frames": orbit_frames, "spp": spp,
                         "depth": "dense", "points": len(cloud)},
             "evaluated_frames": list(frames), "truth_spp": truth_spp, "difference_blur_px": BLUR_PX,
+            "progressive_limit_passes": limit_passes,
             "truth_relative_noise_delta": float(np.mean([t.report()["relative_noise_delta"] for t in truths.values()])),
             "presets": {name: asdict(q) for name, q in PRESETS.items()},
             "entries": entries, "mitsuba_curve": curve, "progressive_dit_high": converging,
@@ -334,6 +351,12 @@ def table(figures: dict) -> Table:
     if recovery and recovery["lights"]:
         t.caption = "clipped lights' gains (true): " + ", ".join(
             f"{light['gain']:.2f} ({light['true_gain']:.2f})" for light in recovery["lights"]) + f", {recovery['ms']:.0f} ms"
+    points = [p for p in figures["progressive_dit_high"] if "to_limit" in p]
+    if points:
+        t.caption = (t.caption + "; " if t.caption else "") + (
+            f"progressive against its {figures['progressive_limit_passes']} passes (difference / object): " + ", ".join(
+                f"x{p['passes']} {p['to_limit']['delta_rel_rmse']:.1%} / {p['to_limit']['object_rel_rmse']:.1%}"
+                for p in points))
     fitted = figures.get("surface_gloss")
     if fitted:
         t.caption = (t.caption + "; " if t.caption else "") + (
