@@ -252,3 +252,26 @@ def test_a_clipped_colour_is_a_lower_bound_in_the_hash_grid():
     assert stored((5.0, False), (1.0, True), (2.0, True)) == (5.0, False)  # clipped never replaces unclipped
     assert stored((1.0, True), (3.0, True), (2.0, True)) == (3.0, True)  # the brightest bound stays
     assert stored((3.0, True), (2.5, False)) == (2.5, False)  # an unclipped colour replaces a bound
+
+
+def test_the_frames_own_depth_places_the_surface_where_it_measured_one():
+    """SplatBuffer.surface with a measured depth: the measured z where it has one, the splatted
+    z elsewhere, both on the pixels' rays (backproject_depth, moved by the pose, as reference)."""
+    from arlight.core.cameras import backproject_depth, pixel_grid
+    from arlight.nei.splatting import SplatBuffer
+
+    camera = PinholeCamera(8, 6, 7.0, 7.0, 3.5, 2.5)
+    pose = look_at(np.array([1.0, 1.5, 2.0]), np.array([0.0, 0.5, -1.0]))
+    splatted = np.full((6, 8), 2.0, np.float32)
+    measured = np.zeros((6, 8), np.float32)
+    measured[:, :4] = 1.5
+    normal = np.tile(np.float32([0, 0, 1]), (6, 8, 1))
+    buffer = SplatBuffer(splatted, normal, np.zeros((6, 8, 3), np.float32), np.ones((6, 8), bool))
+    rays = camera.unproject(pixel_grid(8, 6))
+    positions, _, _ = buffer.surface(pose, rays, measured)
+    expected_z = np.where(measured > 0, measured, splatted)
+    expected = backproject_depth(camera, expected_z).reshape(-1, 3) @ pose[:3, :3].T + pose[:3, 3]
+    assert np.allclose(positions, expected, atol=1e-5)
+    unchanged, _, _ = buffer.surface(pose, rays)
+    expected = backproject_depth(camera, splatted).reshape(-1, 3) @ pose[:3, :3].T + pose[:3, 3]
+    assert np.allclose(unchanged, expected, atol=1e-5)

@@ -44,6 +44,9 @@ def augment(
                                          help="Fit the real surfaces' gloss to the capture, so that the object shows "
                                          "in a glossy table (arlight.nei.surface_gloss), or take them all as "
                                          "Lambertian, as the thesis does."),
+    frame_depth: bool = typer.Option(True, "--frame-depth/--cloud-depth",
+                                     help="Place the real surfaces at each frame's own dense depth where it has "
+                                     "one, or at the point cloud's splatted depth only, as the thesis does."),
     material: str = typer.Option("lambert", help="Object material: lambert, phong or metal."),
     albedo: str = typer.Option("0.7,0.7,0.7", help="R,G,B diffuse albedo of the object."),
     frames: str = typer.Option("", help="Frame indices to augment, e.g. 0,5,10-20 (default: all)."),
@@ -73,7 +76,8 @@ def augment(
             console.print(f"[yellow]note:[/yellow] {note}")
         settings = AugmentSettings(method=method, quality=chosen, progressive=progressive,
                                    acquisition=AcquisitionSettings(gbuffer=stored.gbuffer), light_samples=light_samples,
-                                   recover_lights=recover_lights, glossy_surfaces=glossy_surfaces)
+                                   recover_lights=recover_lights, glossy_surfaces=glossy_surfaces,
+                                   frame_depth=frame_depth)
         wanted = indices(frames) if frames else None
         source = open_capture(stored.capture, stored.format)
         present, missing = requested_frames(source, wanted)

@@ -66,6 +66,7 @@ def augment_capture(reconstruction: StoredReconstruction, obj: VirtualObject, se
                    "recovered_lights": augmenter.recovery.to_json(),
                    "surface_gloss": None if augmenter.gloss is None else augmenter.gloss.to_json(),
                    "coat_transmission": settings.coat_transmission and augmenter.gloss is not None,
+                   "frame_depth": settings.frame_depth,
                    "mesh_open_edges": obj.volume.boundary_edges, "inside_vote_disagreement": obj.volume.disagreement,
                    "frames_not_in_capture": missing,
                    "skipped_frames": [{"index": i, "reason": r} for i, r in capture.skipped]}

@@ -30,7 +30,7 @@ from arlight.core.colour import linear_to_gamma
 from arlight.core.composition import compose_difference
 from arlight.core.pointcloud_io import PointCloud
 from arlight.core.timing import StepTimer
-from arlight.nei.acquisition import AcquisitionPipeline, AcquisitionSettings
+from arlight.nei.acquisition import AcquisitionPipeline, AcquisitionSettings, nearest_resample
 from arlight.nei.clipped_lights import LightRecovery, cached_recovery, recover_clipped_lights
 from arlight.nei.compensation import FrameCompensation, apply_transform
 from arlight.nei.cone_tracing import VoxelConeTracer
@@ -73,7 +73,11 @@ class AugmentSettings:
     thesis); gloss_samples: rays per glossy pixel into its mirror cone for the object's reflection
     (:mod:`arlight.nei.glossy_reflection`); coat_transmission: a glossy pixel's diffuse layer takes
     the light of each direction as far as its coat lets it through (:mod:`arlight.nei.coat`;
-    False: all of it)."""
+    False: all of it); frame_depth: where the frame has dense depth of its own, the real surfaces
+    sit at that depth (resampled to the G-buffer) instead of the cloud's splatted depth, whose
+    footprints and fill put them a few millimetres to centimetres off near the object (the
+    splatted depth still decides what hides the object; False: the splatted depth only, as in
+    the thesis)."""
 
     method: Method = "dit"
     quality: Quality = PRESETS["med"]
@@ -88,6 +92,7 @@ class AugmentSettings:
     glossy_surfaces: bool = True
     gloss_samples: int = 4
     coat_transmission: bool = True
+    frame_depth: bool = True
 
 
 @dataclass
@@ -188,7 +193,8 @@ class Augmenter:
         h, w = gbuffer.depth.shape
         pose = frame.world_from_camera
         depth = gbuffer.depth.ravel()
-        positions, normals, towards_eye = gbuffer.surface(pose, self._rays)
+        measured = None if frame.depth is None or not s.frame_depth else nearest_resample(frame.depth, w, h)
+        positions, normals, towards_eye = gbuffer.surface(pose, self._rays, measured)
         observed = corrected.reshape(-1, 3)
         rng = np.random.default_rng((frame.index, seed))
         object_sum, coverage_sum = np.zeros((h * w, 3)), np.zeros(h * w)

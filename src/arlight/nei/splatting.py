@@ -49,13 +49,19 @@ class SplatBuffer:
         near = cv2.dilate(self.coverage.astype(np.uint8), np.ones((size, size), np.uint8)) > 0
         return SplatBuffer(values[..., 0], normal, values[..., 4:7], near)
 
-    def surface(self, world_from_camera: np.ndarray, camera_rays: np.ndarray) -> tuple[np.ndarray, ...]:
+    def surface(self, world_from_camera: np.ndarray, camera_rays: np.ndarray,
+                measured_depth: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
         """The surface each pixel sees, seen from the camera at ``world_from_camera`` whose pixels
         look along ``camera_rays`` (H W, 3) (camera space, as :meth:`PinholeCamera.unproject`
         gives them): world positions (metres), unit normals turned towards the camera and unit
-        directions towards it, (H W, 3) float64 each."""
+        directions towards it, (H W, 3) float64 each. measured_depth: (H, W) z-depth in metres
+        that the frame itself measured (0 where it has none); where it has a value, it places
+        the surface instead of the splatted depth (the normals stay the cloud's)."""
         rays = transform_directions(world_from_camera, camera_rays)
         depth = self.depth.ravel().astype(np.float64)
+        if measured_depth is not None:
+            measured = measured_depth.ravel().astype(np.float64)
+            depth = np.where(measured > 0, measured, depth)
         positions = world_from_camera[:3, 3] + rays * (depth / camera_rays[:, 2])[:, None]
         towards_eye = -rays / np.linalg.norm(rays, axis=1, keepdims=True)
         normals = self.normal.reshape(-1, 3).astype(np.float64)
