@@ -35,7 +35,8 @@ def augment(
     method: str = typer.Option("dit", help=f"Environment representation: {', '.join(METHODS)}."),
     quality: str = typer.Option("med", help=f"Preset of thesis section 7.6.4: {', '.join(PRESETS)}."),
     progressive: int = typer.Option(1, min=1, help="Passes averaged per frame (new seeds, sub-pixel jitter)."),
-    light_samples: int = typer.Option(AugmentSettings().light_samples, min=0, help="Shadow rays per pixel to the bright lights extracted from the "
+    light_samples: int = typer.Option(AugmentSettings().light_samples, min=0,
+                                      help="Shadow rays per pixel to the bright lights extracted from the "
                                       "point cloud (0: all light through the cones, as in the thesis)."),
     recover_lights: bool = typer.Option(True, "--recover-lights/--keep-clipped-lights",
                                         help="Scale the lights the camera saturated by gains fitted to the room's "
