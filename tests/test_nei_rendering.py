@@ -511,20 +511,28 @@ def test_an_object_lit_by_lights_sampled_apart_reflects_what_the_whole_furnace_g
 def test_the_objects_bounce_with_lights_sampled_apart_is_shaded_by_its_own_body():
     """The parallel plates of the test below in the split furnace: the lights' shadow rays from
     the lower plate's inner face pass through the upper plate as its cones do, so the bounce
-    still keeps albedo L (1 - F), and the outer face albedo L."""
+    still keeps albedo L (1 - F), and the outer face albedo times the dimmed room's 1/4 plus the
+    irradiance / pi of every light summed in NumPy (nothing hides them from it: the room is
+    convex and the plates above), which the density's areas make 3.7 % more than 3/4."""
     from arlight.nei.light_sources import DeviceLights, SampledLights
 
     lights, full, hidden, _ = split_furnace()
     sampled = SampledLights(DeviceLights(lights), hidden, full)
     obj, bottom, centre, view_factor = parallel_plates()
     # one light a lane drawn by power over the whole room is a noisy estimate of a point's
-    # irradiance: about 0.6 relative standard deviation a lane
-    lanes = 1 << 18
+    # irradiance: on the outer face, which only the lights below it reach, 7.9 relative standard
+    # deviation a lane, 0.8 % for the mean of 2^20 lanes
+    lanes = 1 << 20
     inner = plate_bounce(obj, full, np.array([centre[0], bottom + 0.03, centre[2]]), np.array([0, 1.0, 0]), sampled,
                          lanes)
-    outer = plate_bounce(obj, full, np.array([centre[0], bottom, centre[2]]), np.array([0, -1.0, 0]), sampled, lanes)
+    outer_point, down = np.array([centre[0], bottom, centre[2]]), np.array([0, -1.0, 0])
+    outer = plate_bounce(obj, full, outer_point, down, sampled, lanes)
+    to_light = lights.positions - (outer_point + down * obj.volume.voxel)
+    distance = np.linalg.norm(to_light, axis=1)
+    cosines = np.maximum(to_light @ down / distance, 0.0) * np.abs(np.sum(lights.normals * to_light, axis=1)) / distance
+    irradiance = np.sum(lights.radiance[:, 0] * lights.area * cosines / distance**2)
     assert inner[0] == pytest.approx(0.5 * (1 - view_factor), rel=0.08)
-    assert outer[0] == pytest.approx(0.5, rel=0.03)
+    assert outer[0] == pytest.approx(0.5 * (0.25 + irradiance / np.pi), rel=0.025)
 
 
 def test_sample_cache_keeps_the_mean_of_the_plain_estimator():

@@ -27,6 +27,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from arlight.core import device_arrays
+from arlight.core.alias_table import AliasTable
 from arlight.core.backend import mitsuba
 from arlight.core.colour import luminance
 from arlight.core.pointcloud_io import PointCloud
@@ -91,20 +92,20 @@ class ExtractedLights:
 
 
 class DeviceLights:
-    """:class:`ExtractedLights` on the device, with the distribution they are drawn from: weight
-    is radiance x area / probability (mi.Vector3f, RGB), the factor of a drawn light's contribution."""
+    """:class:`ExtractedLights` on the device, with the alias table they are drawn from by power
+    (``table``): weight is radiance x area / probability (mi.Vector3f, RGB), the factor of a drawn
+    light's contribution. Lights without power leave none (count 0)."""
 
     def __init__(self, lights: ExtractedLights) -> None:
-        mi = mitsuba()
         power = lights.power.astype(np.float64)
-        self.count = len(lights)
-        self.positions = self.normals = self.weight = self.distribution = None
+        self.count = len(lights) if power.sum() > 0 else 0
+        self.positions = self.normals = self.weight = self.table = None
         if self.count:
             self.positions = device_arrays.points(lights.positions)
             self.normals = device_arrays.vectors(lights.normals)
             weight = lights.radiance * (power.sum() / np.maximum(luminance(lights.radiance), 1e-12))[:, None]
             self.weight = device_arrays.vectors(weight)
-            self.distribution = mi.DiscreteDistribution(mi.Float(power.astype(np.float32)))
+            self.table = AliasTable(power)
 
     def towards(self, origins, j):
         """Unit directions (mi.Vector3f) and distances (mi.Float, metres) from ``origins`` to lights ``j``."""
@@ -114,13 +115,13 @@ class DeviceLights:
         distance = dr.norm(to_light)
         return to_light / distance, distance
 
-    def drawn(self, origins, normals, u, visibility):
-        """A light drawn by power with the uniform numbers ``u`` (mi.Float) for surface points
+    def drawn(self, origins, normals, bits, visibility):
+        """A light drawn by power with the uniform 32-bit integers ``bits`` (mi.UInt32) for surface points
         (``origins``, unit ``normals``): (unit direction and distance to it; what it sends there,
         :meth:`received`, 0 where it lies behind the surface)."""
         import drjit as dr
 
-        j = self.distribution.sample(u)
+        j = self.table.sample(bits)
         w, distance = self.towards(origins, j)
         received = self.received(origins, normals, j, w, distance, visibility)
         return w, distance, dr.select(dr.dot(normals, w) > 0, received, 0.0)
@@ -159,7 +160,7 @@ class SampledLights:
 
         mi = mitsuba()
         lanes = dr.width(origins)
-        w, distance, received = self.lights.drawn(origins, normals, lane_rng(lanes, seed).next_float32(),
+        w, distance, received = self.lights.drawn(origins, normals, lane_rng(lanes, seed).next_uint32(),
                                                   self.visibility)
         if occluder is not None:
             received = received * occluder.march(origins, w, dr.zeros(mi.Float, lanes), t_limit=distance,
@@ -186,7 +187,7 @@ def light_irradiance(positions: np.ndarray, normals: np.ndarray, lights: DeviceL
     coat = coat_weights(coat, count)
 
     def body(k, total, rng):
-        w, _, received = lights.drawn(origins, n, rng.next_float32(), visibility)
+        w, _, received = lights.drawn(origins, n, rng.next_uint32(), visibility)
         return k + 1, total + coat_transmission(coat, dr.dot(n, w)) * received, rng
 
     _, total, _ = dr.while_loop((mi.UInt32(0), dr.zeros(mi.Vector3f, count), lane_rng(count, seed)),
@@ -225,7 +226,7 @@ class LightShadowPlan:
         first = dr.arange(mi.UInt32, count) * samples
 
         def sample(hits, rng):
-            j = lights.distribution.sample(rng.next_float32())
+            j = lights.table.sample(rng.next_uint32())
             w, distance = lights.towards(origins, j)
             t_enter, _, in_box = volume.box_interval(origins, w)
             kept = in_box & (t_enter < distance) & (dr.dot(n, w) > 0)
