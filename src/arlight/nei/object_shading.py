@@ -18,7 +18,8 @@ from typing import Literal
 
 import numpy as np
 
-from arlight.core import device_arrays, sampling
+from arlight.core import device_arrays
+from arlight.core.backend import mitsuba
 from arlight.nei.environment_query import EnvironmentQuery, cone_solid_angle
 from arlight.nei.light_sources import SampledLights
 from arlight.nei.virtual_object import PrimaryHits, VirtualObject
@@ -33,52 +34,65 @@ def shade_object(obj: VirtualObject, hits: PrimaryHits, environment: Environment
     ``samples`` BRDF samples each; with ``lights``, the cones read ``lights.unlit`` and the lights
     come by as many shadow rays (:func:`light_reflected`; 4 of them a pixel left the office's
     Bunny at 23.1 % error, 16 at 18.1 %, in the same time); a secondary bounce still sees the
-    whole ``environment``."""
+    whole ``environment``. The BRDF is sampled and evaluated on the host, in each pixel's local
+    frame (Mitsuba's ``Frame3f`` about its normal, on the device)."""
     count = len(hits.position)
     if count == 0:
         return np.zeros((0, 3))
+    import drjit as dr
+
     rng = np.random.default_rng(seed)
-    normal = np.repeat(hits.normal, samples, axis=0)
-    wo = sampling.to_local(np.repeat(hits.to_camera, samples, axis=0), normal)
-    wo[:, 2] = np.maximum(wo[:, 2], 1e-4)
+    pixels = _ObjectPixels(hits, samples, obj.volume.voxel)
     reflectance = obj.material.brdf()
-    wi, pdf = reflectance.sample(rng.random((count * samples, 2)), wo)
+    wi, pdf = reflectance.sample(rng.random((count * samples, 2)), pixels.wo)
     usable = (pdf > 0) & (wi[:, 2] > 0)
-    weight = np.where(usable[:, None], reflectance.eval(wi, wo) * wi[:, 2:3] / np.where(usable, pdf, 1.0)[:, None],
+    weight = np.where(usable[:, None], reflectance.eval(wi, pixels.wo) * wi[:, 2:3] / np.where(usable, pdf, 1.0)[:, None],
                       0.0)
-    directions = sampling.to_world(wi, normal)
-    voxel = obj.volume.voxel
-    origins = device_arrays.points(np.repeat(hits.position, samples, axis=0) + normal * voxel)
-    w = device_arrays.vectors(directions / np.linalg.norm(directions, axis=1, keepdims=True))
+    w = dr.normalize(pixels.frame.to_world(device_arrays.vectors(wi)))
     cone = cone_solid_angle(device_arrays.floats(np.where(usable, pdf, 1.0)), samples)
-    incoming = (environment if lights is None else lights.unlit).query(origins, w, cone).radiance
+    incoming = (environment if lights is None else lights.unlit).query(pixels.origins, w, cone).radiance
     if self_shadow != "none":
-        blocked = obj.volume.march(origins, w, cone, start=voxel)
+        blocked = obj.volume.march(pixels.origins, w, cone, start=obj.volume.voxel)
         incoming = incoming * blocked.transmittance
         if self_shadow == "bounce":
-            incoming = incoming + (1.0 - blocked.transmittance) * blocked.bounce(environment, voxel, seed + 1)
+            incoming = incoming + (1.0 - blocked.transmittance) * blocked.bounce(environment, obj.volume.voxel, seed + 1)
     radiance = device_arrays.block_means(incoming * device_arrays.vectors(weight), samples)
     if lights is not None and lights.lights.count:
-        radiance = radiance + light_reflected(obj, hits, lights, samples, self_shadow != "none", seed + 2)
+        radiance = radiance + light_reflected(obj, pixels, lights, self_shadow != "none", seed + 2)
     return radiance
 
 
-def light_reflected(obj: VirtualObject, hits: PrimaryHits, lights: SampledLights, samples: int, self_shadow: bool,
+class _ObjectPixels:
+    """The M object pixels of ``hits``, each repeated for its ``samples`` lanes (M samples lanes
+    in all, a pixel's lanes consecutive): ``normal`` (mi.Vector3f), ``frame`` (mi.Frame3f about
+    it), ``origins`` (mi.Point3f, ``offset`` metres off the surface) and ``wo``, the direction
+    to the camera in the frame ((M samples, 3) float64, at least 1e-4 above the surface)."""
+
+    def __init__(self, hits: PrimaryHits, samples: int, offset: float) -> None:
+        mi = mitsuba()
+        import drjit as dr
+
+        self.samples = samples
+        normal = device_arrays.vectors(hits.normal)
+        wo = device_arrays.host(mi.Frame3f(normal).to_local(device_arrays.vectors(hits.to_camera)))
+        wo[:, 2] = np.maximum(wo[:, 2], 1e-4)
+        self.wo = np.repeat(wo, samples, axis=0)
+        pixel = dr.arange(mi.UInt32, len(hits.position) * samples) // samples
+        self.normal = device_arrays.take(normal, pixel)
+        self.frame = mi.Frame3f(self.normal)
+        self.origins = device_arrays.take(device_arrays.points(hits.position), pixel) + self.normal * offset
+
+
+def light_reflected(obj: VirtualObject, pixels: _ObjectPixels, lights: SampledLights, self_shadow: bool,
                     seed: int) -> np.ndarray:
     """What the lights sampled apart add to the outgoing radiance ``(M, 3)`` of the M object
-    pixels in ``hits``: per pixel, the mean over ``samples`` lights drawn by power of
+    ``pixels``: per pixel, the mean over its lanes of one light each drawn by power of
     BRDF x cos x radiance x area / probability x cos' / d^2, where the ray to the light leaves the
     object (with ``self_shadow``; its transmittance through the volume) and no real surface hides
     the light."""
-    count, k = len(hits.position), samples
-    normal = np.repeat(hits.normal, k, axis=0)
     voxel = obj.volume.voxel
-    n = device_arrays.vectors(normal)
-    origins = device_arrays.points(np.repeat(hits.position, k, axis=0) + normal * voxel)
-    w, received = lights.arriving(origins, n, seed, obj.volume if self_shadow else None, voxel)
-    wi = sampling.to_local(device_arrays.host(w), normal)
-    wo = sampling.to_local(np.repeat(hits.to_camera, k, axis=0), normal)
-    wo[:, 2] = np.maximum(wo[:, 2], 1e-4)
-    brdf = np.where((wi[:, 2] > 0)[:, None], obj.material.brdf().eval(np.where(wi[:, 2:3] > 0, wi, [0.0, 0.0, 1.0]), wo),
-                    0.0)
-    return (device_arrays.host(received) * brdf).reshape(count, k, 3).mean(axis=1)
+    w, received = lights.arriving(pixels.origins, pixels.normal, seed, obj.volume if self_shadow else None, voxel)
+    wi = device_arrays.host(pixels.frame.to_local(w))
+    brdf = np.where((wi[:, 2] > 0)[:, None],
+                    obj.material.brdf().eval(np.where(wi[:, 2:3] > 0, wi, [0.0, 0.0, 1.0]), pixels.wo), 0.0)
+    return (device_arrays.host(received) * brdf).reshape(-1, pixels.samples, 3).mean(axis=1)
