@@ -57,15 +57,6 @@ def to_world(local: np.ndarray, normals: np.ndarray) -> np.ndarray:
     return local[:, :1] * tangent + local[:, 1:2] * bitangent + local[:, 2:3] * np.asarray(normals, np.float64)
 
 
-def to_local(world: np.ndarray, normals: np.ndarray) -> np.ndarray:
-    """World directions ``(N, 3)`` -> local ones (z along the normal) in the frame of
-    :func:`to_world` around ``normals`` ``(N, 3)``."""
-    tangent, bitangent = orthonormal_basis(normals)
-    world = np.asarray(world, np.float64)
-    return np.stack([np.sum(world * tangent, 1), np.sum(world * bitangent, 1),
-                     np.sum(world * np.asarray(normals, np.float64), 1)], axis=1)
-
-
 def _spherical(cos_theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
     sin_theta = np.sqrt(np.clip(1.0 - cos_theta * cos_theta, 0.0, None))
     return np.stack([sin_theta * np.cos(phi), sin_theta * np.sin(phi), cos_theta], axis=1)
