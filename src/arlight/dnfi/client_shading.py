@@ -158,9 +158,9 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
             lanes, (w, grid.tile, grid.columns), start, depth, gbuffer.surfaces, lights, material,
             float(shadow_strength))
         # each pixel once, and already evaluated: a plain scatter, in place (a scatter_add would
-        # reduce through per-core copies, one that reads its target would copy it first)
-        for c in range(3):
-            dr.scatter(image, shaded[c], lanes * 3 + c)
+        # reduce through per-core copies, one that reads its target would copy it first); the
+        # 3-vector at once, to image[3 lane + c]: one kernel, where one a component made three
+        dr.scatter(image, shaded, lanes)
         tests += int(dr.sum(mi.UInt64(lookups))[0])
     evaluated = int((grid.count(lit) * listed).sum())
     return ShadedFrame(np.asarray(image).reshape(h, w, 3), evaluated, tests)
