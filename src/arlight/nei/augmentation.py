@@ -53,6 +53,14 @@ METHODS = ("em", "dit", "vct")
 FRAME_STEPS = ("update_ct", "apply_ct", "gbuffer_splat", "push_pull", "render_object", "material_estimation",
                "differential_background", "apply_ct_inverse", "compose")
 
+SEED_OFFSETS = {"object": 0, "candidates": 3, "material": 4, "trace": 5, "light_rays": 7, "light_irradiance": 8,
+                "gloss": 9}
+"""Each pass's random streams, as offsets from its base seed. The callees draw from the seeds just
+after theirs too (the object 0 to 2, the trace's bounce and its light 5 and 6, the glossy plan 9 to
+11), so that no two estimators share a stream (with offsets 0 to 6 the object's light draws and
+the differential candidates had shared seeds, and so had the shadow rays and the bounce's light)."""
+SEEDS_PER_PASS = 16
+
 
 @dataclass(frozen=True)
 class AugmentSettings:
@@ -202,13 +210,13 @@ class Augmenter:
         reflectance = np.full((h * w, 3), np.nan)
         streams = (seed * 7919 + frame.index) * 1009
         for sweep in range(s.progressive):
-            base = (streams + sweep) * 8
+            seeds = {name: (streams + sweep) * SEEDS_PER_PASS + offset for name, offset in SEED_OFFSETS.items()}
             jitter = (0.0, 0.0) if s.progressive == 1 else tuple(rng.uniform(-0.5, 0.5, 2))
             with t.step("render_object"):
                 hits = self.obj.primary(self.gcamera, pose, gbuffer.depth, jitter)
                 mask = hits.mask.ravel()
                 rows.add(object_sum, mask, shade_object(self.obj, hits, self.environment, q.object_samples,
-                                                        q.self_shadow, base, self.object_lights))
+                                                        q.self_shadow, seeds["object"], self.object_lights))
                 coverage_sum += mask
             background = np.flatnonzero(~mask & (depth > 0))
             points, point_normals, point_views = (rows.take(a, background) for a in (positions, normals, towards_eye))
@@ -217,9 +225,9 @@ class Augmenter:
             coat = coat if s.coat_transmission else None  # a glossy surface's coat
             with t.step("differential_background"):
                 plan = DifferentialPlan.draw(points, point_normals, self.obj.volume, q.differential_samples, q.cache,
-                                             base + 1, s.offset, self.environment.horizon)
+                                             seeds["candidates"], s.offset, self.environment.horizon)
                 shadow_rays = None if self.lights is None else LightShadowPlan.draw(
-                    points, point_normals, self.lights, self.obj.volume, s.light_samples, base + 4, s.offset)
+                    points, point_normals, self.lights, self.obj.volume, s.light_samples, seeds["light_rays"], s.offset)
             affected = plan.affected if shadow_rays is None else plan.affected | shadow_rays.affected
             with t.step("material_estimation"):
                 rho = np.zeros((len(background), 3))
@@ -227,7 +235,8 @@ class Augmenter:
                 at, facing = rows.take(points, affected), rows.take(point_normals, affected)
                 coat_here = None if coat is None else coat[affected]
                 direct = None if self.lights is None else light_irradiance(
-                    at, facing, self.lights, self.visibility, s.light_samples, base + 5, s.offset, coat_here)
+                    at, facing, self.lights, self.visibility, s.light_samples, seeds["light_irradiance"], s.offset,
+                    coat_here)
                 seen = rows.take(observed, changed)
                 shiny = np.flatnonzero(specular[affected] > 0)
                 if len(shiny):  # the reflection is not albedo
@@ -235,10 +244,10 @@ class Augmenter:
                         at[shiny], facing[shiny], rows.take(point_views, affected)[shiny], self.environment,
                         self.gloss.aperture, s.offset)
                 rows.put(rho, affected, estimate_reflectance(at, facing, seen, self.material_environment,
-                                                             q.material_samples, base + 2, s.offset, direct,
+                                                             q.material_samples, seeds["material"], s.offset, direct,
                                                              coat_here))
             with t.step("differential_background"):
-                change = plan.trace(rho, self.obj.volume, self.environment, base + 3, self.hidden_environment,
+                change = plan.trace(rho, self.obj.volume, self.environment, seeds["trace"], self.hidden_environment,
                                     self.object_lights, coat)
                 if shadow_rays is not None:
                     change += shadow_rays.trace(rho, self.lights, self.obj.volume, self.visibility, coat)
@@ -246,7 +255,8 @@ class Augmenter:
                 if len(glossy) and s.gloss_samples > 0:
                     rows.add(change, glossy, glossy_difference(
                         points[glossy], point_normals[glossy], point_views[glossy], specular[glossy], self.obj.volume,
-                        self.environment, s.gloss_samples, self.gloss.aperture, base + 6, s.offset, self.object_lights))
+                        self.environment, s.gloss_samples, self.gloss.aperture, seeds["gloss"], s.offset,
+                        self.object_lights))
                 rows.add(delta_sum, background, change)
                 background_passes[background] += 1
             rows.put(reflectance, changed, rows.take(rho, affected))

@@ -76,6 +76,11 @@ class ObjectHit:
     normal: object
     albedo: object
 
+    def take(self, index) -> "ObjectHit":
+        """The lanes ``index`` (mi.UInt32) of these hits."""
+        return ObjectHit(*(device_arrays.take(value, index) for value in
+                           (self.transmittance, self.distance, self.position, self.normal, self.albedo)))
+
     def bounce(self, environment, offset: float, seed: int, occluder: "ObjectVolume | None" = None,
                lights: "SampledLights | None" = None):
         """The radiance (mi.Color3f) the object sends back along each lane, taken as diffuse
