@@ -57,8 +57,9 @@ SEED_OFFSETS = {"object": 0, "candidates": 3, "material": 4, "trace": 5, "light_
                 "gloss": 9}
 """Each pass's random streams, as offsets from its base seed. The callees draw from the seeds just
 after theirs too (the object 0 to 2, the trace's bounce and its light 5 and 6, the glossy plan 9 to
-11), so that no two estimators share a stream (with offsets 0 to 6 the object's light draws and
-the differential candidates had shared seeds, and so had the shadow rays and the bounce's light)."""
+11), so that no two estimators share a stream (with offsets 0 to 6 the object's light draws had
+the material estimation's seed, its bounce in ``high`` the differential candidates', and the
+shadow rays the seed of the trace's light)."""
 SEEDS_PER_PASS = 16
 
 
