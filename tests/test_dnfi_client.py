@@ -121,7 +121,7 @@ def test_occupancy_keeps_every_pair_whose_tile_a_virtual_object_shadows(client):
     assert (npc & ~occupied)[real_tiles].sum() > 0.2 * npc[real_tiles].sum()
 
 
-def test_tile_grid_bounds_counts_and_spreads_like_a_loop_over_its_tiles():
+def test_tile_grid_bounds_and_spreads_like_a_loop_over_its_tiles():
     rng = np.random.default_rng(3)
     depth = rng.uniform(0.5, 4.0, (37, 53)).astype(np.float32)  # partial tiles at the right and the bottom
     depth[rng.uniform(size=depth.shape) < 0.3] = np.inf
@@ -129,18 +129,15 @@ def test_tile_grid_bounds_counts_and_spreads_like_a_loop_over_its_tiles():
     virtual = np.zeros(depth.shape, bool)
     virtual[20, 40] = virtual[36, 3] = True  # one pixel in each of two tiles, one of them partial
     grid = TileGrid.from_depth(depth, 16, virtual)
-    mask = rng.uniform(size=depth.shape) < 0.5
     per_tile = rng.integers(0, 9, (grid.rows, grid.columns))
     assert (grid.rows, grid.columns) == (3, 4)
     spread = grid.spread(per_tile, depth.shape)
-    counts = grid.count(mask)
     for r in range(grid.rows):
         for c in range(grid.columns):
             block = depth[r * 16:(r + 1) * 16, c * 16:(c + 1) * 16]
             surfaces = block[np.isfinite(block)]
             assert grid.z_min[r, c] == (surfaces.min() if surfaces.size else np.inf)
             assert grid.z_max[r, c] == (surfaces.max() if surfaces.size else -np.inf)
-            assert counts[r, c] == mask[r * 16:(r + 1) * 16, c * 16:(c + 1) * 16].sum()
             assert (spread[r * 16:(r + 1) * 16, c * 16:(c + 1) * 16] == per_tile[r, c]).all()
             assert grid.virtual[r, c] == virtual[r * 16:(r + 1) * 16, c * 16:(c + 1) * 16].any()
     assert spread.shape == depth.shape and grid.virtual.sum() == 2

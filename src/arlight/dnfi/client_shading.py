@@ -144,7 +144,7 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
     glossy = materials is not None and any(m.kind != "lambert" for m in materials)
     material_data = device_arrays.floats(material_table(materials).ravel()) if glossy else None
     camera = mi.Point3f(*[dr.opaque(mi.Float, float(v)) for v in (np.zeros(3) if eye is None else eye)])
-    tests = 0
+    tests = evaluated = 0
     # every virtual pixel (its PRT light, and the VALs its tile lists), the real ones with a list
     for virtual_pixels, chosen in ((True, gbuffer.virtual), (False, lit & ~gbuffer.virtual)):
         # chosen on the host: on the device, gathering each pixel's list length took 5 ms at 960x540
@@ -161,8 +161,9 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
         # reduce through per-core copies, one that reads its target would copy it first); the
         # 3-vector at once, to image[3 lane + c]: one kernel, where one a component made three
         dr.scatter(image, shaded, lanes)
-        tests += int(dr.sum(mi.UInt64(lookups))[0])
-    evaluated = int((grid.count(lit) * listed).sum())
+        # the lanes' lookups (low 32 bits) and listed lights (high) in one sum: one read-back
+        counts = int(dr.sum(lookups)[0])
+        tests, evaluated = tests + (counts & 0xFFFFFFFF), evaluated + (counts >> 32)
     return ShadedFrame(np.asarray(image).reshape(h, w, 3), evaluated, tests)
 
 
@@ -188,8 +189,8 @@ def _light_pass(lanes, tiling: tuple[int, int, int], start, depth, surfaces: dic
     pixels: their PRT light, a device 3-vector over the image; real ones: the camera image, a
     flat (H W 3) device Float), from the G-buffer's ``depth`` and ``surfaces``;
     ``material``: the material table and the camera position for virtual pixels (None: all
-    Lambert). Returns the shaded radiance (device 3-vector, N) and the shadow-map
-    lookups made per lane.
+    Lambert). Returns the shaded radiance (device 3-vector, N) and per lane
+    the shadow-map lookups it made plus 2^32 times the lights its tile lists (mi.UInt64).
 
     Unrolled over the lights, whose constants are read once per packet of lanes (opaque
     scalars). A packet whose tiles do not list a light skips it. With ``early_out`` a pair first
@@ -284,7 +285,8 @@ def _light_pass(lanes, tiling: tuple[int, int, int], start, depth, surfaces: dic
     for j in range(lights.count):
         listed = (masks[j // 32] & mi.UInt32(1 << (j % 32))) != 0
         total, tests = dr.if_stmt((total, tests), listed, lambda total, tests, j=j: light_j(j, total, tests), keep)
-    return total, tests
+    pairs = sum(dr.popcnt(mask) for mask in masks)
+    return total, mi.UInt64(tests) | (mi.UInt64(pairs) << 32)
 
 
 def _material_reflectance(table, object_index, eye, x, n, rho):

@@ -34,6 +34,7 @@ import functools
 from dataclasses import dataclass
 from typing import Literal
 
+import cv2
 import numpy as np
 
 from arlight.core import device_arrays
@@ -66,7 +67,11 @@ class TileGrid:
         rows, columns = -(-h // tile), -(-w // tile)
         padded = _padded(depth, tile, rows, columns, np.inf, np.float32)
         z_min = _tile_reduce(padded, rows, columns, np.min)
-        z_max = _tile_reduce(np.where(padded < np.inf, padded, -np.inf), rows, columns, np.max)
+        # the surfaces' depths are positive: with the empty pixels at 0 (OpenCV's threshold, one
+        # pass, half the time of np.where's), a tile's max is its surfaces', or 0 for none
+        _, surfaces = cv2.threshold(padded, float(np.finfo(np.float32).max), 0.0, cv2.THRESH_TOZERO_INV)
+        z_max = _tile_reduce(surfaces, rows, columns, np.max)
+        z_max = np.where(z_max > 0, z_max, -np.inf)
         # np.max of bools: a quarter of the time of counting them
         shows_virtual = None if virtual is None else _tile_reduce(_padded(virtual, tile, rows, columns, False, bool),
                                                                   rows, columns, np.max)
@@ -77,11 +82,6 @@ class TileGrid:
         ``shape`` (H, W)."""
         h, w = shape
         return np.repeat(np.repeat(per_tile, self.tile, axis=0), self.tile, axis=1)[:h, :w]
-
-    def count(self, mask: np.ndarray) -> np.ndarray:
-        """The pixels of each tile that ``mask`` (H, W) bool holds: (rows, columns) int64."""
-        padded = _padded(mask, self.tile, self.rows, self.columns, 0, np.uint8)
-        return _tile_reduce(padded, self.rows, self.columns, functools.partial(np.sum, dtype=np.int64))
 
     def corner_rays(self, camera: PinholeCamera) -> np.ndarray:
         """Camera-space directions with z = 1 through each tile's 4 corners: (tiles, 4, 3)."""
