@@ -131,15 +131,15 @@ class DifferentialPlan:
             hit = volume.march(o, w, ray, t_limit=real.distance)
             visible, behind = 1.0, real.radiance
         through = coat_transmission(device_arrays.take(coat_weights(coat, count), owner_lanes), dr.dot(n, w))
-        weight = through * (1.0 - hit.transmittance) * visible
+        share = through * (1.0 - hit.transmittance) * visible  # of the cone the object takes
         # only the lanes that meet the object change anything (a third of them on the office):
         # the object's bounce, two environment lookups and a march each, runs on those alone
-        dr.eval(weight, behind, hit.transmittance, hit.distance, hit.position, hit.normal, hit.albedo)
+        dr.eval(share, behind, hit.transmittance, hit.distance, hit.position, hit.normal, hit.albedo)
         meets = np.flatnonzero(np.asarray(hit.transmittance) < 1.0)
         if len(meets) == 0:
             return delta
         lanes = device_arrays.uints(meets)
-        change = device_arrays.take(weight, lanes) * (
+        change = device_arrays.take(share, lanes) * (
             hit.take(lanes).bounce(environment, volume.voxel, seed, volume, lights) - device_arrays.take(behind, lanes))
         sums = sum_per_point(owner[meets], device_arrays.host(change), count)
         weight = np.where(traced > 0, self.hits / np.maximum(traced, 1), 0.0)
