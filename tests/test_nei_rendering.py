@@ -535,6 +535,31 @@ def test_the_objects_bounce_with_lights_sampled_apart_is_shaded_by_its_own_body(
     assert outer[0] == pytest.approx(0.5 * (0.25 + irradiance / np.pi), rel=0.025)
 
 
+def test_lights_drawn_towards_a_focus_keep_the_irradiance_and_lower_its_noise():
+    """A point 4 cm above the split furnace's floor, facing it: its lights' irradiance from one
+    light a lane, drawn by power or by power over max(d^2, r^2) around the point (r = 10 cm),
+    against the sum over every light in NumPy; the focused draws' lanes spread at most half as
+    much (the floor's lights under the point dominate and power alone rarely draws them)."""
+    from arlight.nei.light_sources import DeviceLights
+
+    lights, _, hidden, _ = split_furnace()
+    point, down = np.array([2.0, 0.04, 2.5]), np.array([0.0, -1.0, 0.0])
+    to_light = lights.positions - point
+    distance = np.linalg.norm(to_light, axis=1)
+    cosines = np.maximum(to_light @ down / distance, 0.0) * np.abs(np.sum(lights.normals * to_light, axis=1)) / distance
+    exact = np.sum(lights.radiance[:, 0] * lights.area * cosines / distance**2)
+    lanes = 1 << 20
+    origins, normals = device_arrays.points(np.tile(point, (lanes, 1))), device_arrays.vectors(np.tile(down, (lanes, 1)))
+    spread = {}
+    for name, focus in (("power", None), ("focus", (point, 0.1))):
+        device = DeviceLights(lights, focus)
+        _, _, received = device.drawn(origins, normals, lane_rng(lanes, 5).next_uint32(), hidden)
+        values = device_arrays.host(received)[:, 0]
+        assert values.mean() == pytest.approx(exact, rel=4 * values.std() / np.sqrt(lanes) / exact + 0.01)
+        spread[name] = values.std()
+    assert spread["focus"] < 0.5 * spread["power"]
+
+
 def test_sample_cache_keeps_the_mean_of_the_plain_estimator():
     impostor, obj, floor_point = black_sphere_over_floor(0.6, 0.2)
     positions = np.tile(floor_point + [0.3, 0, 0], (4000, 1))

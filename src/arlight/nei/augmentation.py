@@ -159,7 +159,10 @@ class Augmenter:
                 # shadow ray (EM's distances are the centre's; VCT's rays stop in their own surface)
                 self.visibility = self.material_environment if settings.method != "vct" else ImpostorTracer(
                     DistanceImpostor.build(self.pipeline.grid, obj.centre, settings.impostor_resolution))
-                self.object_lights = SampledLights(self.lights, self.hidden_environment, self.visibility)
+                # the object's own draws favour the lights near it (see DeviceLights' focus)
+                focus = (obj.centre, 0.5 * float(np.linalg.norm(np.ptp(obj.world_mesh.bounds, axis=0))))
+                self.object_lights = SampledLights(DeviceLights(lights, focus), self.hidden_environment,
+                                                   self.visibility)
         self._rays = self.gcamera.unproject(pixel_grid(self.gcamera.width, self.gcamera.height))
 
     def fit_gloss(self, capture, cache: Path | None = None, settings: GlossSettings = GlossSettings(),

@@ -92,19 +92,27 @@ class ExtractedLights:
 
 
 class DeviceLights:
-    """:class:`ExtractedLights` on the device, with the alias table they are drawn from by power
-    (``table``): weight is radiance x area / probability (mi.Vector3f, RGB), the factor of a drawn
-    light's contribution. Lights without power leave none (count 0)."""
+    """:class:`ExtractedLights` on the device, with the alias table they are drawn from
+    (``table``): by power, or with ``focus`` (a centre (3,) and a radius, metres) by power over
+    max(d^2, radius^2), d the light's distance from the centre, for points within about the radius
+    of it (the virtual object: a light a few centimetres from it, drawn by power alone, was drawn
+    rarely and then weighted by its 1 / d^2, and left bright speckles on the object). weight is
+    radiance x area / probability (mi.Vector3f, RGB), the factor of a drawn light's contribution.
+    Lights without power leave none (count 0)."""
 
-    def __init__(self, lights: ExtractedLights) -> None:
+    def __init__(self, lights: ExtractedLights, focus: tuple[np.ndarray, float] | None = None) -> None:
         power = lights.power.astype(np.float64)
+        if focus is not None and len(lights):
+            centre, radius = focus
+            power = power / np.maximum(np.sum((lights.positions - np.asarray(centre)) ** 2, axis=1), radius**2)
         self.count = len(lights) if power.sum() > 0 else 0
         self.positions = self.normals = self.weight = self.table = None
         if self.count:
             self.positions = device_arrays.points(lights.positions)
             self.normals = device_arrays.vectors(lights.normals)
-            weight = lights.radiance * (power.sum() / np.maximum(luminance(lights.radiance), 1e-12))[:, None]
-            self.weight = device_arrays.vectors(weight)
+            probability = power / power.sum()
+            weight = lights.radiance * (lights.area / np.maximum(probability, 1e-300))[:, None]
+            self.weight = device_arrays.vectors(np.where(probability[:, None] > 0, weight, 0.0))
             self.table = AliasTable(power)
 
     def towards(self, origins, j):
