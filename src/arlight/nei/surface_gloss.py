@@ -29,6 +29,7 @@ import json
 import logging
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -136,7 +137,7 @@ class SurfaceGloss:
 
     def at_and_coat(self, positions: np.ndarray, facing: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`at`, and the share of a full dielectric coat (IOR 1.5) at the same points, from
-        one lookup (8 ms for the 58k pixels of a 320x180 frame): k_s at normal incidence over
+        one lookup (2.6 ms for the 57k pixels of a 320x180 frame): k_s at normal incidence over
         DIELECTRIC_F0, at most 1 (:func:`arlight.nei.coat.coat_transmission`; a faint false
         alarm on a matte floor has a faint coat), 0 in matte cells. (P,) each."""
         fitted = self._fitted(positions)
@@ -150,13 +151,21 @@ class SurfaceGloss:
             raise ValueError("this gloss follows the Fresnel curve: SurfaceGloss.at needs the view cosines (facing)")
         return np.minimum(fitted * fresnel_shape(facing), 1.0)  # never more than all the light in the cone
 
+    @cached_property
+    def _glossy(self) -> tuple[np.ndarray, np.ndarray]:
+        """The keys (G,) and k_s (G,) of the glossy cells alone (8k of the office's 187k cells: a
+        search among them is 4x as fast, and a matte cell gives 0 as a missing one does)."""
+        glossy = self.specular > 0
+        return self.keys[glossy], self.specular[glossy]
+
     def _fitted(self, positions: np.ndarray) -> np.ndarray:
         """The fitted k_s (P,) float64 of the cells of ``positions`` (P, 3); 0 where none was."""
-        if len(self.keys) == 0 or len(positions) == 0:
+        keys, specular = self._glossy
+        if len(keys) == 0 or len(positions) == 0:
             return np.zeros(len(positions))
         wanted = cell_keys(positions, self.cell)
-        slot = np.minimum(np.searchsorted(self.keys, wanted), len(self.keys) - 1)
-        return np.where(self.keys[slot] == wanted, self.specular[slot], 0.0).astype(np.float64)
+        slot = np.minimum(np.searchsorted(keys, wanted), len(keys) - 1)
+        return np.where(keys[slot] == wanted, specular[slot], 0.0).astype(np.float64)
 
     def to_json(self) -> dict:
         """What was fitted: frames used and skipped, cells, glossy cells, their median and 90th
