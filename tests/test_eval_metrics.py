@@ -83,3 +83,29 @@ def test_lambertian_world_takes_off_only_the_glossy_coats():
         assert matte.materials[name].albedo == material.albedo
         assert matte.materials[name].texture == material.texture
     assert matte.shapes == scene.shapes
+
+
+def test_mitsubas_curve_takes_more_seeds_where_it_takes_fewer_samples():
+    """Each point of Mitsuba's equal-time curve renders every frame with at least ``repeats``
+    seeds, and with enough of them to sum ``samples`` samples per pixel, no seed twice; its
+    error is the mean over them (a stub path tracer: the true shadow plus noise of 1/sqrt(spp))."""
+    from arlight.eval.bench_nei_render import MITSUBA_SPP, mitsuba_equal_time
+
+    truth, clean = noisy_truth(0.0)
+    calls = []
+
+    class StubRenderer:
+        def difference(self, camera, pose, settings):
+            calls.append((pose, settings.spp, settings.seed))
+            noise = np.random.default_rng(settings.seed).normal(0.0, 0.2 / np.sqrt(settings.spp), clean.shape)
+            return clean + noise, None
+
+    curve = mitsuba_equal_time(StubRenderer(), None, {1: "a", 2: "b"}, {1: truth, 2: truth}, repeats=3, samples=32)
+    assert [point["spp"] for point in curve] == list(MITSUBA_SPP)
+    for point in curve:
+        seeds = max(3, -(-32 // point["spp"]))
+        timed = [c for c in calls if c[1] == point["spp"]][1:]  # the first call at each spp is the untimed warm-up
+        assert len(timed) == 2 * seeds and len(point["delta_rel_rmse_per_seed"]) == seeds
+        assert len({c[2] for c in timed}) == seeds and {c[0] for c in timed} == {"a", "b"}
+        assert np.isclose(point["delta_rel_rmse"], np.mean(point["delta_rel_rmse_per_seed"]))
+    assert curve[0]["delta_rel_rmse"] > 1.5 * curve[2]["delta_rel_rmse"]  # 4x the samples, half the noise

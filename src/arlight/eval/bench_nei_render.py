@@ -61,6 +61,7 @@ from arlight.world.renderer import RealityRenderer, RenderSettings
 from arlight.world.trajectory import default_orbit, default_scan
 
 MITSUBA_SPP = (1, 2, 4, 8, 16, 32, 64)
+MITSUBA_SEED_SAMPLES = 32  # samples per pixel summed over the seeds of one point of Mitsuba's curve, at least
 log = logging.getLogger(__name__)
 
 
@@ -108,21 +109,25 @@ def recovery_figures(recovery: LightRecovery, ms: float, cloud: PointCloud, true
     return {"ms": ms, "fit_points": recovery.fit_points, "patches": recovery.patches, "lights": lights}
 
 
-def mitsuba_equal_time(renderer: RealityRenderer, camera, poses: dict, truths: dict, repeats: int = 3) -> list[dict]:
+def mitsuba_equal_time(renderer: RealityRenderer, camera, poses: dict, truths: dict, repeats: int = 3,
+                       samples: int = MITSUBA_SEED_SAMPLES) -> list[dict]:
     """Mitsuba's differential rendering (:meth:`RealityRenderer.difference`, no G-buffers) at
     increasing spp: wall time (median over the frames and seeds, after one untimed render at
     each spp: the first render of a new sample count compiles another kernel, 0.7 s on 2 cores,
     which had made the two-frame median of 1 spp 515 ms instead of 200) and the difference
-    image's errors, as for our entries: means over the frames and ``repeats`` seeds (one seed's
-    figure at 4 spp moved from 31.6 to 41.1 % between two runs with the same seeds: Mitsuba's
-    loader gives the scene's shapes in another order from run to run, see
-    tests/test_nei_clipped_lights.py)."""
+    image's errors, as for our entries: means over the frames and seeds, at least ``repeats``
+    and at least ``samples`` / spp of them. Few samples leave a heavy-tailed error: at 1 spp
+    one seed's mean over frames 52 and 56 has a standard deviation of 0.08 (experiment script,
+    16 seeds), so three seeds gave 53.7 to 59.3 % from run to run, where 16 gave 54.7 to 56.7 %.
+    The seeds alone do not fix the figure: Mitsuba's loader gives the scene's shapes in another
+    order from run to run (see tests/test_nei_clipped_lights.py), even with ``parallel=False``."""
     first = next(iter(truths))
     curve = []
     for spp in MITSUBA_SPP:
         renderer.difference(camera, poses[first], RenderSettings(spp=spp, seed=999))
         times, raw, corrected = [], [], []
-        for repeat in range(repeats):
+        seeds = max(repeats, -(-samples // spp))
+        for repeat in range(seeds):
             for index, frame_truth in truths.items():
                 start = time.perf_counter()
                 delta, _ = renderer.difference(camera, poses[index], RenderSettings(spp=spp, seed=1000 + 97 * repeat + spp))
@@ -133,7 +138,7 @@ def mitsuba_equal_time(renderer: RealityRenderer, camera, poses: dict, truths: d
         curve.append({"spp": spp, "ms": float(np.median(times) * 1e3), "delta_rel_rmse": float(np.mean(raw)),
                       "delta_rel_rmse_noise_corrected": float(np.mean(corrected)),
                       "delta_rel_rmse_per_seed": [float(np.mean(raw[k * len(truths):(k + 1) * len(truths)]))
-                                                  for k in range(repeats)]})
+                                                  for k in range(seeds)]})
     return curve
 
 
