@@ -645,3 +645,23 @@ def test_the_objects_bounce_is_shaded_by_its_own_body():
     outer = plate_bounce(obj, impostor, np.array([centre[0], bottom, centre[2]]), np.array([0, -1.0, 0]))
     assert inner[0] == pytest.approx(0.5 * (1 - view_factor), rel=0.08)
     assert outer[0] == pytest.approx(0.5, rel=0.03)
+
+
+def test_object_normals_face_the_camera_and_out_of_the_body_at_silhouettes():
+    """A coarse sphere (80 triangles) with smooth vertex normals seen whole: near its silhouette
+    some interpolated normals face away from the camera while their triangles face it. Every
+    hit's normal faces the camera and points out of the sphere (a normal turned into the body
+    put every self-shadow ray inside it and left the pixel black), and away from the silhouette
+    the normals are the shading normals, the sphere's radial direction to 3 degrees."""
+    obj = VirtualObject(sphere_mesh(0.3, 1), [0.0, 0.0, 0.0])
+    camera = PinholeCamera(320, 240, 280.0, 280.0, 159.5, 119.5)
+    pose = look_at((0.0, 0.3, 1.6), [0.0, 0.3, 0.0], up=(0, -1, 0))
+    hits = obj.primary(camera, pose, np.zeros((240, 320)))
+    centre = obj.world_mesh.centre
+    outward = hits.position - centre
+    outward /= np.linalg.norm(outward, axis=1, keepdims=True)
+    assert len(hits.normal) > 5000
+    assert (np.einsum("ij,ij->i", hits.normal, hits.to_camera) > 0).all()
+    assert (np.einsum("ij,ij->i", hits.normal, outward) > 0.5).all()
+    frontal = np.einsum("ij,ij->i", outward, hits.to_camera) > 0.3
+    assert np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", hits.normal, outward)[frontal], -1, 1))).max() < 3.0

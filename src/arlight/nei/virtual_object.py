@@ -17,6 +17,18 @@ from arlight.core.pose import invert
 from arlight.nei.object_volume import ObjectVolume
 
 
+def seen_side_normals(geometric: np.ndarray, shading: np.ndarray, to_camera: np.ndarray) -> np.ndarray:
+    """Unit normals (N, 3) of N hits on the side the camera sees: the shading normals (N, 3),
+    turned with their triangle's ``geometric`` normal (N, 3) towards ``to_camera`` (N, 3). Near a
+    silhouette an interpolated shading normal can face away from the camera while its triangle
+    faces it; turned by its own sign it would point into the body, every self-shadow ray would
+    start inside and the pixel would come out black (one of the 747 Bunny pixels of a 7-Scenes
+    kitchen frame). There the geometric normal shades instead."""
+    side = np.where(np.einsum("ij,ij->i", geometric, to_camera) < 0, -1.0, 1.0)[:, None]
+    geometric, shading = geometric * side, shading * side
+    return np.where((np.einsum("ij,ij->i", shading, to_camera) > 0)[:, None], shading, geometric)
+
+
 @dataclass
 class PrimaryHits:
     """The object's pixels in one view: mask (H, W) bool, where the object is the nearest surface;
@@ -66,16 +78,16 @@ class VirtualObject:
         rays = mi.Ray3f(device_arrays.points(origins), device_arrays.vectors(directions))
         si = self._scene.ray_intersect(rays, mi.RayFlags.All, coherent=True)  # camera rays: packet traversal
         found = si.is_valid()
-        dr.eval(found, si.p, si.sh_frame.n)  # together: read one by one, each would trace the rays again
+        dr.eval(found, si.p, si.sh_frame.n, si.n)  # together: read one by one, each would trace the rays again
         hit = np.asarray(found) & valid
         position = device_arrays.host(si.p)
         forward = invert(world_from_camera)[2, :3]
         z = (position - world_from_camera[:3, 3]) @ forward
         real = np.asarray(real_depth, np.float64)[rows, columns].ravel()
         inside = hit & ((real <= 0) | (z < real))
-        normal = device_arrays.host(si.sh_frame.n)[inside]
         to_camera = -directions[inside]
-        normal = np.where(np.sum(normal * to_camera, axis=1, keepdims=True) < 0, -normal, normal)
+        normal = seen_side_normals(device_arrays.host(si.n)[inside], device_arrays.host(si.sh_frame.n)[inside],
+                                   to_camera)
         mask = np.zeros((camera.height, camera.width), bool)
         mask[rows, columns] = inside.reshape(-1, width)
         return PrimaryHits(mask, position[inside], normal, to_camera)
