@@ -537,9 +537,10 @@ def test_the_objects_bounce_with_lights_sampled_apart_is_shaded_by_its_own_body(
 
 def test_lights_drawn_towards_a_focus_keep_the_irradiance_and_lower_its_noise():
     """A point 4 cm above the split furnace's floor, facing it: its lights' irradiance from one
-    light a lane, drawn by power or by power over max(d^2, r^2) around the point (r = 10 cm),
-    against the sum over every light in NumPy; the focused draws' lanes spread at most half as
-    much (the floor's lights under the point dominate and power alone rarely draws them)."""
+    light a lane, drawn by power, by power over max(d^2, r^2) around the point (r = 10 cm), or
+    half and half, against the sum over every light in NumPy; the focused and the mixed draws'
+    lanes spread at most half as much (the floor's lights under the point dominate and power
+    alone rarely draws them)."""
     from arlight.nei.light_sources import DeviceLights
 
     lights, _, hidden, _ = split_furnace()
@@ -551,13 +552,14 @@ def test_lights_drawn_towards_a_focus_keep_the_irradiance_and_lower_its_noise():
     lanes = 1 << 20
     origins, normals = device_arrays.points(np.tile(point, (lanes, 1))), device_arrays.vectors(np.tile(down, (lanes, 1)))
     spread = {}
-    for name, focus in (("power", None), ("focus", (point, 0.1))):
-        device = DeviceLights(lights, focus)
+    for name, focus, share in (("power", None, 1.0), ("focus", (point, 0.1), 1.0), ("mixture", (point, 0.1), 0.5)):
+        device = DeviceLights(lights, focus, share)
         _, _, received = device.drawn(origins, normals, lane_rng(lanes, 5).next_uint32(), hidden)
         values = device_arrays.host(received)[:, 0]
         assert values.mean() == pytest.approx(exact, rel=4 * values.std() / np.sqrt(lanes) / exact + 0.01)
         spread[name] = values.std()
     assert spread["focus"] < 0.5 * spread["power"]
+    assert spread["mixture"] < 0.5 * spread["power"]  # half the draws focused: at most twice the focus's variance
 
 
 def test_sample_cache_keeps_the_mean_of_the_plain_estimator():

@@ -61,6 +61,11 @@ after theirs too (the object 0 to 2, the trace's bounce and its light 5 and 6, t
 the material estimation's seed, its bounce in ``high`` the differential candidates', and the
 shadow rays the seed of the trace's light)."""
 SEEDS_PER_PASS = 16
+BACKGROUND_FOCUS_SHARE = 0.5
+"""The share of the real surfaces' light draws focused on the object (:class:`DeviceLights`); the
+rest are drawn by power. On the office's six orbit frames 0.5 left the difference image at 24.0 %
+(24.1 % by power alone), and took a shadow eight times a pixel's own radiance, beside the
+7-Scenes Bunny, down to its radiance."""
 
 
 @dataclass(frozen=True)
@@ -152,15 +157,18 @@ class Augmenter:
             self.object_lights = None
             if settings.light_samples > 0:
                 lights, dimmed = ExtractedLights.split(cloud, settings.light_threshold)
-                self.lights = DeviceLights(lights)
+                # the object's own draws favour the lights near it (see DeviceLights' focus); the
+                # background's do so for half of theirs: its points near the object had drawn a
+                # bright spot beside them too rarely and then with its 1 / d^2 (a black pixel
+                # next to the 7-Scenes Bunny), and far ones still see the lights by power
+                focus = (obj.centre, 0.5 * float(np.linalg.norm(np.ptp(obj.world_mesh.bounds, axis=0))))
+                self.lights = DeviceLights(lights, focus, BACKGROUND_FOCUS_SHARE)
                 self.hidden_environment, self.material_environment = self._representation(HashGrid.from_cloud(
                     dimmed, cell_size=settings.acquisition.cell_size), dimmed)
                 # whether a real surface hides a light from a point: impostor tracing of the
                 # shadow ray (EM's distances are the centre's; VCT's rays stop in their own surface)
                 self.visibility = self.material_environment if settings.method != "vct" else ImpostorTracer(
                     DistanceImpostor.build(self.pipeline.grid, obj.centre, settings.impostor_resolution))
-                # the object's own draws favour the lights near it (see DeviceLights' focus)
-                focus = (obj.centre, 0.5 * float(np.linalg.norm(np.ptp(obj.world_mesh.bounds, axis=0))))
                 self.object_lights = SampledLights(DeviceLights(lights, focus), self.hidden_environment,
                                                    self.visibility)
         self._rays = self.gcamera.unproject(pixel_grid(self.gcamera.width, self.gcamera.height))

@@ -96,24 +96,28 @@ class DeviceLights:
     (``table``): by power, or with ``focus`` (a centre (3,) and a radius, metres) by power over
     max(d^2, radius^2), d the light's distance from the centre, for points within about the radius
     of it (the virtual object: a light a few centimetres from it, drawn by power alone, was drawn
-    rarely and then weighted by its 1 / d^2, and left bright speckles on the object). weight is
+    rarely and then weighted by its 1 / d^2, and left bright speckles on the object). With
+    ``focus_share`` below 1 the draw is a mixture: that share of the probability as the focus
+    gives it, the rest by power (one pdf, so no weights between strategies are needed). weight is
     radiance x area / probability (mi.Vector3f, RGB), the factor of a drawn light's contribution.
     Lights without power leave none (count 0)."""
 
-    def __init__(self, lights: ExtractedLights, focus: tuple[np.ndarray, float] | None = None) -> None:
+    def __init__(self, lights: ExtractedLights, focus: tuple[np.ndarray, float] | None = None,
+                 focus_share: float = 1.0) -> None:
         power = lights.power.astype(np.float64)
-        if focus is not None and len(lights):
-            centre, radius = focus
-            power = power / np.maximum(np.sum((lights.positions - np.asarray(centre)) ** 2, axis=1), radius**2)
         self.count = len(lights) if power.sum() > 0 else 0
         self.positions = self.normals = self.weight = self.table = None
         if self.count:
+            probability = power / power.sum()
+            if focus is not None:
+                centre, radius = focus
+                focused = power / np.maximum(np.sum((lights.positions - np.asarray(centre)) ** 2, axis=1), radius**2)
+                probability = focus_share * focused / focused.sum() + (1.0 - focus_share) * probability
             self.positions = device_arrays.points(lights.positions)
             self.normals = device_arrays.vectors(lights.normals)
-            probability = power / power.sum()
             weight = lights.radiance * (lights.area / np.maximum(probability, 1e-300))[:, None]
             self.weight = device_arrays.vectors(np.where(probability[:, None] > 0, weight, 0.0))
-            self.table = AliasTable(power)
+            self.table = AliasTable(probability)
 
     def towards(self, origins, j):
         """Unit directions (mi.Vector3f) and distances (mi.Float, metres) from ``origins`` to lights ``j``."""
