@@ -75,3 +75,24 @@ def test_image_distribution_histogram_matches_weights(rng):
         points[:10, 1].astype(int), points[:10, 0].astype(int)])
     with pytest.raises(ValueError):
         sampling.ImageDistribution(np.zeros((2, 2)))
+
+
+@pytest.mark.parametrize("samples", [16, 12])
+def test_stratified_uniforms_fill_their_strata_and_keep_the_mean_with_less_variance(samples):
+    """16 samples a point: one in each cell of a 4 x 4 grid; 12: one in each row and each column
+    of a 12 x 12 grid. Over 20000 points, the per-point mean of cos(theta) under cosine-weighted
+    directions (exactly 2/3) is unbiased and at least twice as steady as from independent points."""
+    rng = np.random.default_rng(3)
+    count = 20000
+    u = sampling.stratified_uniforms(count, samples, rng).reshape(count, samples, 2)
+    assert ((u >= 0) & (u < 1)).all()
+    if samples == 16:
+        cells = np.floor(u * 4).astype(int) @ [4, 1]
+        assert all(len(np.unique(c)) == 16 for c in cells[:100])
+    else:
+        for axis in (0, 1):
+            assert (np.sort(np.floor(u[:, :, axis] * samples).astype(int), axis=1) == np.arange(samples)).all()
+    stratified = sampling.sample_cosine_hemisphere(u.reshape(-1, 2))[:, 2].reshape(count, samples).mean(axis=1)
+    plain = sampling.sample_cosine_hemisphere(rng.random((count * samples, 2)))[:, 2].reshape(count, samples).mean(axis=1)
+    assert stratified.mean() == pytest.approx(2.0 / 3.0, abs=4 * stratified.std() / np.sqrt(count))
+    assert stratified.std() < 0.5 * plain.std()

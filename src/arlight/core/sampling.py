@@ -36,6 +36,23 @@ def halton(count: int, dimensions: int = 2, skip: int = 0) -> np.ndarray:
     return sampler.random(count)
 
 
+
+def stratified_uniforms(count: int, samples: int, rng: np.random.Generator) -> np.ndarray:
+    """``samples`` points in [0, 1)^2 for each of ``count`` points: ``(count * samples, 2)``, each
+    point's consecutive. A jittered grid where ``samples`` is a square (one point in each cell of
+    its side x side grid), a Latin hypercube otherwise (one in each row and each column of the
+    samples x samples grid, rows and columns paired at random). Independent from point to point,
+    so a point's mean stays unbiased, with less variance than as many independent points for
+    a smooth integrand."""
+    jitter = rng.random((count, samples, 2))
+    side = int(round(np.sqrt(samples)))
+    if side * side == samples:
+        cells = np.arange(samples)
+        strata = np.stack([cells // side, cells % side], axis=1).astype(np.float64)
+        return ((strata[None] + jitter) / side).reshape(-1, 2)
+    strata = rng.random((count, samples, 2)).argsort(axis=1)  # a random permutation per point and axis
+    return ((strata + jitter) / samples).reshape(-1, 2)
+
 def orthonormal_basis(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Tangent and bitangent ``(N, 3)`` each, completing unit normals ``(N, 3)`` to a right-handed frame.
 

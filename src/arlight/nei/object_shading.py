@@ -20,6 +20,7 @@ import numpy as np
 
 from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
+from arlight.core.sampling import stratified_uniforms
 from arlight.nei.environment_query import EnvironmentQuery, cone_solid_angle
 from arlight.nei.light_sources import SampledLights
 from arlight.nei.virtual_object import PrimaryHits, VirtualObject
@@ -44,7 +45,7 @@ def shade_object(obj: VirtualObject, hits: PrimaryHits, environment: Environment
     rng = np.random.default_rng(seed)
     pixels = _ObjectPixels(hits, samples, obj.volume.voxel)
     reflectance = obj.material.brdf()
-    wi, pdf = reflectance.sample(rng.random((count * samples, 2)), pixels.wo)
+    wi, pdf = reflectance.sample(stratified_uniforms(count, samples, rng), pixels.wo)
     usable = (pdf > 0) & (wi[:, 2] > 0)
     weight = np.where(usable[:, None], reflectance.eval(wi, pixels.wo) * wi[:, 2:3] / np.where(usable, pdf, 1.0)[:, None],
                       0.0)
