@@ -508,6 +508,28 @@ def test_an_object_lit_by_lights_sampled_apart_reflects_what_the_whole_furnace_g
         np.testing.assert_allclose(radiance, expected, rtol=0.05)
 
 
+
+def test_more_shadow_rays_per_object_pixel_keep_its_radiance_and_lower_its_noise():
+    """The sphere's top in the split furnace, 16 BRDF samples a pixel: 64 shadow rays to the
+    lights instead of one per BRDF sample give the same mean, the directional albedo, and
+    spread less from pixel to pixel (the lights hold 3/4 of the furnace's light)."""
+    from arlight.nei.light_sources import DeviceLights, SampledLights
+
+    lights, full, hidden, _ = split_furnace()
+    sampled = SampledLights(DeviceLights(lights), hidden, full)
+    material = ObjectMaterial("lambert", (0.6, 0.5, 0.4))
+    obj = VirtualObject(sphere_mesh(0.2), np.array([2.0, 0.4, 2.5]), material=material)
+    pixels = 8000
+    normal = np.tile([0.0, 1.0, 0.0], (pixels, 1))
+    hits = PrimaryHits(np.ones(pixels, bool), np.tile(obj.centre + [0.0, 0.2, 0.0], (pixels, 1)), normal, normal)
+    spread = {}
+    for light_samples in (0, 64):
+        radiance = shade_object(obj, hits, full, 16, "visibility", seed=3, lights=sampled, light_samples=light_samples)
+        np.testing.assert_allclose(radiance.mean(axis=0), directional_albedo_at_normal_incidence(material.brdf()),
+                                   rtol=0.05)
+        spread[light_samples] = radiance[:, 0].std()
+    assert spread[64] < 0.75 * spread[0]
+
 def test_the_objects_bounce_with_lights_sampled_apart_is_shaded_by_its_own_body():
     """The parallel plates of the test below in the split furnace: the lights' shadow rays from
     the lower plate's inner face pass through the upper plate as its cones do, so the bounce

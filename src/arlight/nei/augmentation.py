@@ -76,8 +76,11 @@ class AugmentSettings:
     acquisition: the G-buffer size and the colour compensation; light_samples: shadow rays per
     pixel to the bright lights extracted from the cloud, for the differential background and
     for material estimation (:mod:`arlight.nei.light_sources`; 0: none, all light comes through
-    the cones, as in the thesis; the object draws one light for each of its BRDF samples; 16:
-    on the office 4 left dit/med's difference image 32.0 % and 16 28.0 %, more no lower);
+    the cones, as in the thesis; 16: on the office 4 left dit/med's difference image 32.0 % and
+    16 28.0 %, more no lower); object_light_samples: shadow rays per object pixel to the same
+    lights, at least one per BRDF sample (the object covers a few hundred to a thousand pixels,
+    so they are cheap: on the office's six orbit frames 16 left the Bunny 16.8 %, 32 15.5 % and
+    64 15.0 %, for 7 % more frame time than 16);
     light_threshold: the luminance (reference space) above which a sample's excess is such a
     light (None: the module's default); recover_lights: scale the cloud's clipped lights by the
     gains :func:`arlight.nei.clipped_lights.recover_clipped_lights` fits to the room's shading
@@ -101,6 +104,7 @@ class AugmentSettings:
     offset: float = 0.01
     acquisition: AcquisitionSettings = field(default_factory=AcquisitionSettings)
     light_samples: int = 16
+    object_light_samples: int = 64
     light_threshold: float | None = None
     recover_lights: bool = True
     glossy_surfaces: bool = True
@@ -228,7 +232,8 @@ class Augmenter:
                 hits = self.obj.primary(self.gcamera, pose, gbuffer.depth, jitter)
                 mask = hits.mask.ravel()
                 rows.add(object_sum, mask, shade_object(self.obj, hits, self.environment, q.object_samples,
-                                                        q.self_shadow, seeds["object"], self.object_lights))
+                                                        q.self_shadow, seeds["object"], self.object_lights,
+                                                        s.object_light_samples))
                 coverage_sum += mask
             background = np.flatnonzero(~mask & (depth > 0))
             points, point_normals, point_views = (rows.take(a, background) for a in (positions, normals, towards_eye))

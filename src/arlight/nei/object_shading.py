@@ -30,12 +30,12 @@ SelfShadow = Literal["none", "visibility", "bounce"]
 
 def shade_object(obj: VirtualObject, hits: PrimaryHits, environment: EnvironmentQuery, samples: int,
                  self_shadow: SelfShadow = "visibility", seed: int = 0,
-                 lights: SampledLights | None = None) -> np.ndarray:
+                 lights: SampledLights | None = None, light_samples: int = 0) -> np.ndarray:
     """Outgoing radiance ``(M, 3)`` towards the camera of the M object pixels in ``hits``, from
     ``samples`` BRDF samples each; with ``lights``, the cones read ``lights.unlit`` and the lights
-    come by as many shadow rays (:func:`light_reflected`; 4 of them a pixel left the office's
-    Bunny at 23.1 % error, 16 at 18.1 %, in the same time); a secondary bounce still sees the
-    whole ``environment``. The BRDF is sampled and evaluated on the host, in each pixel's local
+    come by shadow rays, max(``light_samples``, ``samples``) a pixel (:func:`light_reflected`; 4
+    of them a pixel left the office's Bunny at 23.1 % error, 16 at 18.1 %, in the same time); a
+    secondary bounce still sees the whole ``environment``. The BRDF is sampled and evaluated on the host, in each pixel's local
     frame (Mitsuba's ``Frame3f`` about its normal, on the device)."""
     count = len(hits.position)
     if count == 0:
@@ -59,7 +59,8 @@ def shade_object(obj: VirtualObject, hits: PrimaryHits, environment: Environment
             incoming = incoming + (1.0 - blocked.transmittance) * blocked.bounce(environment, obj.volume.voxel, seed + 1)
     radiance = device_arrays.block_means(incoming * device_arrays.vectors(weight), samples)
     if lights is not None and lights.lights.count:
-        radiance = radiance + light_reflected(obj, pixels, lights, self_shadow != "none", seed + 2)
+        light_pixels = pixels if light_samples <= samples else _ObjectPixels(hits, light_samples, obj.volume.voxel)
+        radiance = radiance + light_reflected(obj, light_pixels, lights, self_shadow != "none", seed + 2)
     return radiance
 
 
