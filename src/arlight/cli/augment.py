@@ -38,6 +38,9 @@ def augment(
     light_samples: int = typer.Option(AugmentSettings().light_samples, min=0,
                                       help="Shadow rays per pixel to the bright lights extracted from the "
                                       "point cloud (0: all light through the cones, as in the thesis)."),
+    object_light_samples: int = typer.Option(AugmentSettings().object_light_samples, min=0,
+                                             help="Shadow rays per object pixel to the same lights (at least one "
+                                             "per BRDF sample)."),
     recover_lights: bool = typer.Option(True, "--recover-lights/--keep-clipped-lights",
                                         help="Scale the lights the camera saturated by gains fitted to the room's "
                                         "shading (arlight.nei.clipped_lights), or keep them as captured."),
@@ -77,7 +80,7 @@ def augment(
             console.print(f"[yellow]note:[/yellow] {note}")
         settings = AugmentSettings(method=method, quality=chosen, progressive=progressive,
                                    acquisition=AcquisitionSettings(gbuffer=stored.gbuffer), light_samples=light_samples,
-                                   recover_lights=recover_lights, glossy_surfaces=glossy_surfaces,
+                                   object_light_samples=object_light_samples, recover_lights=recover_lights, glossy_surfaces=glossy_surfaces,
                                    frame_depth=frame_depth)
         wanted = indices(frames) if frames else None
         source = open_capture(stored.capture, stored.format)
