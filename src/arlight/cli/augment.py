@@ -80,8 +80,8 @@ def augment(
             console.print(f"[yellow]note:[/yellow] {note}")
         settings = AugmentSettings(method=method, quality=chosen, progressive=progressive,
                                    acquisition=AcquisitionSettings(gbuffer=stored.gbuffer), light_samples=light_samples,
-                                   object_light_samples=object_light_samples, recover_lights=recover_lights, glossy_surfaces=glossy_surfaces,
-                                   frame_depth=frame_depth)
+                                   object_light_samples=object_light_samples, recover_lights=recover_lights,
+                                   glossy_surfaces=glossy_surfaces, frame_depth=frame_depth)
         wanted = indices(frames) if frames else None
         source = open_capture(stored.capture, stored.format)
         present, missing = requested_frames(source, wanted)

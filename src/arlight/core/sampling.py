@@ -36,7 +36,6 @@ def halton(count: int, dimensions: int = 2, skip: int = 0) -> np.ndarray:
     return sampler.random(count)
 
 
-
 def stratified_uniforms(count: int, samples: int, rng: np.random.Generator) -> np.ndarray:
     """``samples`` points in [0, 1)^2 for each of ``count`` points: ``(count * samples, 2)``, each
     point's consecutive. A jittered grid where ``samples`` is a square (one point in each cell of
@@ -52,6 +51,7 @@ def stratified_uniforms(count: int, samples: int, rng: np.random.Generator) -> n
         return ((strata[None] + jitter) / side).reshape(-1, 2)
     strata = rng.random((count, samples, 2)).argsort(axis=1)  # a random permutation per point and axis
     return ((strata + jitter) / samples).reshape(-1, 2)
+
 
 def orthonormal_basis(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Tangent and bitangent ``(N, 3)`` each, completing unit normals ``(N, 3)`` to a right-handed frame.

@@ -35,8 +35,9 @@ def shade_object(obj: VirtualObject, hits: PrimaryHits, environment: Environment
     ``samples`` BRDF samples each; with ``lights``, the cones read ``lights.unlit`` and the lights
     come by shadow rays, max(``light_samples``, ``samples``) a pixel (:func:`light_reflected`; 4
     of them a pixel left the office's Bunny at 23.1 % error, 16 at 18.1 %, in the same time); a
-    secondary bounce still sees the whole ``environment``. The BRDF is sampled and evaluated on the host, in each pixel's local
-    frame (Mitsuba's ``Frame3f`` about its normal, on the device)."""
+    secondary bounce still sees the whole ``environment``. The BRDF is sampled (stratified per
+    pixel, :func:`~arlight.core.sampling.stratified_uniforms`) and evaluated on the host, in each
+    pixel's local frame (Mitsuba's ``Frame3f`` about its normal, on the device)."""
     count = len(hits.position)
     if count == 0:
         return np.zeros((0, 3))
