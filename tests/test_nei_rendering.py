@@ -582,6 +582,14 @@ def test_lights_drawn_towards_a_focus_keep_the_irradiance_and_lower_its_noise():
         spread[name] = values.std()
     assert spread["focus"] < 0.5 * spread["power"]
     assert spread["mixture"] < 0.5 * spread["power"]  # half the draws focused: at most twice the focus's variance
+    # the same lights drawn otherwise share their device positions and draw as if made afresh
+    by_power = DeviceLights(lights)
+    focused = by_power.drawn_otherwise((point, 0.1), 0.5)
+    fresh = DeviceLights(lights, (point, 0.1), 0.5)
+    assert focused.positions is by_power.positions and focused.normals is by_power.normals
+    np.testing.assert_array_equal(focused.table.pmf(), fresh.table.pmf())
+    np.testing.assert_array_equal(device_arrays.host(focused.weight), device_arrays.host(fresh.weight))
+    assert not np.array_equal(by_power.table.pmf(), fresh.table.pmf())
 
 
 def test_sample_cache_keeps_the_mean_of_the_plain_estimator():

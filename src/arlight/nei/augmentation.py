@@ -173,7 +173,7 @@ class Augmenter:
                 # shadow ray (EM's distances are the centre's; VCT's rays stop in their own surface)
                 self.visibility = self.material_environment if settings.method != "vct" else ImpostorTracer(
                     DistanceImpostor.build(self.pipeline.grid, obj.centre, settings.impostor_resolution))
-                self.object_lights = SampledLights(DeviceLights(lights, focus), self.hidden_environment,
+                self.object_lights = SampledLights(self.lights.drawn_otherwise(focus), self.hidden_environment,
                                                    self.visibility)
         self._rays = self.gcamera.unproject(pixel_grid(self.gcamera.width, self.gcamera.height))
 

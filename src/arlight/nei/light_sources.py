@@ -21,6 +21,7 @@ difference image's error from the capture fell from 54 to 48 % (DIT), 54 to 50 %
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -100,24 +101,39 @@ class DeviceLights:
     ``focus_share`` below 1 the draw is a mixture: that share of the probability as the focus
     gives it, the rest by power (one pdf, so no weights between strategies are needed). weight is
     radiance x area / probability (mi.Vector3f, RGB), the factor of a drawn light's contribution.
-    Lights without power leave none (count 0)."""
+    Lights without power leave none (count 0). :meth:`drawn_otherwise` gives the same lights
+    drawn another way, their positions and normals on the device shared."""
 
     def __init__(self, lights: ExtractedLights, focus: tuple[np.ndarray, float] | None = None,
                  focus_share: float = 1.0) -> None:
-        power = lights.power.astype(np.float64)
-        self.count = len(lights) if power.sum() > 0 else 0
+        self.source = lights
+        self.count = len(lights) if lights.power.sum() > 0 else 0
         self.positions = self.normals = self.weight = self.table = None
         if self.count:
-            probability = power / power.sum()
-            if focus is not None:
-                centre, radius = focus
-                focused = power / np.maximum(np.sum((lights.positions - np.asarray(centre)) ** 2, axis=1), radius**2)
-                probability = focus_share * focused / focused.sum() + (1.0 - focus_share) * probability
             self.positions = device_arrays.points(lights.positions)
             self.normals = device_arrays.vectors(lights.normals)
-            weight = lights.radiance * (lights.area / np.maximum(probability, 1e-300))[:, None]
-            self.weight = device_arrays.vectors(np.where(probability[:, None] > 0, weight, 0.0))
-            self.table = AliasTable(probability)
+            self._draw(focus, focus_share)
+
+    def drawn_otherwise(self, focus: tuple[np.ndarray, float] | None = None, focus_share: float = 1.0) -> "DeviceLights":
+        """These lights with ``focus`` and ``focus_share`` as :class:`DeviceLights` takes them, sharing
+        this one's device positions and normals (the kitchen's 122k lights: 2.9 MB not uploaded twice)."""
+        other = copy.copy(self)
+        if other.count:
+            other._draw(focus, focus_share)
+        return other
+
+    def _draw(self, focus: tuple[np.ndarray, float] | None, focus_share: float) -> None:
+        """The table the lights are drawn from and their weights (see the class)."""
+        lights = self.source
+        power = lights.power.astype(np.float64)
+        probability = power / power.sum()
+        if focus is not None:
+            centre, radius = focus
+            focused = power / np.maximum(np.sum((lights.positions - np.asarray(centre)) ** 2, axis=1), radius**2)
+            probability = focus_share * focused / focused.sum() + (1.0 - focus_share) * probability
+        weight = lights.radiance * (lights.area / np.maximum(probability, 1e-300))[:, None]
+        self.weight = device_arrays.vectors(np.where(probability[:, None] > 0, weight, 0.0))
+        self.table = AliasTable(probability)
 
     def towards(self, origins, j):
         """Unit directions (mi.Vector3f) and distances (mi.Float, metres) from ``origins`` to lights ``j``."""
