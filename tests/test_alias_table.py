@@ -19,7 +19,7 @@ def test_the_table_holds_the_weights_normalised(weights):
 def test_device_draws_follow_the_weights():
     """Four million draws from uniform 32-bit integers against the weights by Pearson's test; an
     outcome of 1e-4 of the total drawn as often as it should be, one of weight 0 never."""
-    from arlight.nei.surface_sampling import lane_rng
+    from arlight.core.lanes import lane_rng
 
     mi = mitsuba()
     weights = np.concatenate([np.random.default_rng(1).uniform(0.5, 2.0, 300), [0.0, 1e-4 * 376.0]])

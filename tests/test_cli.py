@@ -147,7 +147,7 @@ def test_dnfi_extract_command(tmp_path, monkeypatch):
     result = runner.invoke(app, ["dnfi", "extract", "cornell", "--out", str(tmp_path / "dnfi"), "--frames", "2",
                                  "--resolution", "32", "--spp", "2", "--atlas", "64", "--vals", "4"])
     assert result.exit_code == 0, result.output
-    from arlight.dnfi.extraction import read_stream
+    from arlight.dnfi.server.extraction import read_stream
 
     models = list(read_stream(tmp_path / "dnfi" / "models.arlm"))
     assert len(models) == 2 and models[0].count <= 4 and models[0].sh.shape == (1, 9, 3)

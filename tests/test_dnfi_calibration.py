@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from arlight.core.image_io import read_image
-from arlight.dnfi.calibration import (
+from arlight.dnfi.server.calibration import (
     colour_checker_reference,
     fit_colour_matrix,
     load_stack,
@@ -56,7 +56,13 @@ def test_colour_matrix_on_the_real_frobisher_colorchecker(tmp_path):
     from typer.testing import CliRunner
 
     from arlight.cli.main import app
-    from arlight.dnfi.calibration import Calibration, checker_centres, exif_exposure_time, patch_colours, stack_entries
+    from arlight.dnfi.server.calibration import (
+        Calibration,
+        checker_centres,
+        exif_exposure_time,
+        patch_colours,
+        stack_entries,
+    )
 
     folder = require_shared("hdr-stacks/frobisher_001")
     entries = stack_entries(folder)

@@ -14,11 +14,12 @@ from arlight.core.backend import mitsuba
 from arlight.core.materials import ObjectMaterial
 from arlight.core.mesh import TriangleMesh, box_corners
 from arlight.core.pose import look_at
-from arlight.dnfi.client_renderer import ClientRenderer, ClientSettings
-from arlight.dnfi.light_culling import TileGrid, pair_tests, tile_corners_world, tll_ranges
+from arlight.dnfi.client.culling import TileGrid, pair_tests, tile_corners_world, tll_ranges
+from arlight.dnfi.client.prt import indirect_radiance, transfer_coefficients
+from arlight.dnfi.client.renderer import ClientRenderer, ClientSettings
+from arlight.dnfi.client.shadow_maps import fit_frustum
 from arlight.dnfi.light_model import LightModel
-from arlight.dnfi.prt import indirect_radiance, transfer_coefficients
-from arlight.dnfi.shadow_maps import fit_frustum
+from arlight.eval.simulated_client import simulated_client
 from arlight.world.builtin_scenes import builtin_scene
 from arlight.world.mobile_capture import pinhole_for
 
@@ -64,8 +65,8 @@ def synthetic_model(count: int = 24, seed: int = 0) -> LightModel:
 def client():
     scene, base_dir = builtin_scene("cornell")
     camera = pinhole_for(96, 54, 60.0)
-    renderer = ClientRenderer(scene, base_dir, camera, ClientSettings(tile=8, slices_per_frame=None,
-                                                                       background_spp=2, shadow_resolution=64))
+    renderer = ClientRenderer(*simulated_client(scene, base_dir, spp=2), camera, ClientSettings(tile=8, slices_per_frame=None,
+                                                                       shadow_resolution=64))
     obj = scene.virtual_objects[0]
     pose = look_at(np.array([2.2, 0.9, 2.1]), np.array(obj.position) + [0, 0.2, 0])
     return renderer, pose
@@ -285,7 +286,7 @@ def test_shadow_map_slices_follow_the_most_recently_moved_lights(client):
 
 
 def test_vpls_carry_the_atlas_light_and_clusters_conserve_it():
-    from arlight.dnfi.light_comparison import cluster_vpls, sample_vpls
+    from arlight.eval.light_comparison import cluster_vpls, sample_vpls
 
     rng = np.random.default_rng(2)
     texels = 4096
@@ -312,7 +313,7 @@ def test_glossy_and_metal_objects_reflect_each_val_by_their_brdf(material):
 
     scene, base_dir = builtin_scene("cornell")
     camera = pinhole_for(96, 54, 60.0)
-    renderer = ClientRenderer(scene, base_dir, camera, ClientSettings(tile=8, background_spp=2, shadow_resolution=32,
+    renderer = ClientRenderer(*simulated_client(scene, base_dir, spp=2), camera, ClientSettings(tile=8, shadow_resolution=32,
                                                                        slices_per_frame=None, material=material))
     obj = scene.virtual_objects[0]
     eye = np.array([2.2, 0.9, 2.1])
@@ -356,7 +357,7 @@ def test_transparent_objects_blend_between_nothing_and_opaque():
     model = synthetic_model(12, seed=4)
     images = {}
     for alpha in (1.0, 1.0 - 1e-6, 1e-6):
-        renderer = ClientRenderer(scene, base_dir, camera, ClientSettings(tile=8, background_spp=2, alpha=alpha,
+        renderer = ClientRenderer(*simulated_client(scene, base_dir, spp=2), camera, ClientSettings(tile=8, alpha=alpha,
                                                                            shadow_resolution=64, slices_per_frame=None))
         frame = renderer.render(model, pose, "npc")
         images[alpha], background = frame.shaded.radiance, frame.background
@@ -377,7 +378,7 @@ def test_glass_of_index_one_without_absorption_is_invisible_where_it_faces_the_c
     results = {}
     for ior, absorption in ((1.0, (0.0, 0.0, 0.0)), (1.5, (2.0, 2.0, 2.0))):
         material = ObjectMaterial("glass", ior=ior, absorption=absorption)
-        renderer = ClientRenderer(scene, base_dir, camera, ClientSettings(tile=8, background_spp=2, material=material))
+        renderer = ClientRenderer(*simulated_client(scene, base_dir, spp=2), camera, ClientSettings(tile=8, material=material))
         frame = renderer.render(empty, pose)
         to_camera = pose[:3, 3] - frame.gbuffer.position
         to_camera /= np.linalg.norm(to_camera, axis=2, keepdims=True)

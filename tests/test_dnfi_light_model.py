@@ -7,7 +7,6 @@ from hypothesis import strategies as st
 
 from arlight.core import sh
 from arlight.core.colour import luminance
-from arlight.dnfi.atlas import RadianceAtlas
 from arlight.dnfi.codec import (
     HEADER,
     LightModelError,
@@ -18,8 +17,9 @@ from arlight.dnfi.codec import (
     octahedral_encode,
 )
 from arlight.dnfi.light_model import LightModel
-from arlight.dnfi.split import intensity_threshold, split_atlas
-from arlight.dnfi.vals import ValSettings, clustering_features, extract_vals
+from arlight.dnfi.server.atlas import RadianceAtlas
+from arlight.dnfi.server.split import intensity_threshold, split_atlas
+from arlight.dnfi.server.vals import ValSettings, clustering_features, extract_vals
 
 
 def random_model(rng, vals=16, objects=2):
@@ -226,7 +226,7 @@ def test_sampling_is_stable_under_noise(rng):
 def test_device_thresholds_equal_the_host_histogram(rng):
     from arlight.core import device_arrays
     from arlight.core.backend import mitsuba
-    from arlight.dnfi.split import device_thresholds
+    from arlight.dnfi.server.split import device_thresholds
 
     intensity = rng.lognormal(-8, 2, (50_000, 3)).astype(np.float32) * (rng.random((50_000, 3)) > 0.1)
     on_device = device_thresholds(mitsuba().Color3f(*[device_arrays.floats(intensity[:, c]) for c in range(3)]), 0.8)

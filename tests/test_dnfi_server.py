@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 
 from arlight.core.mesh import TriangleMesh
-from arlight.dnfi.atlas_builder import dilation_weights, rasterise, unwrap
-from arlight.dnfi.extraction import extract, read_stream
-from arlight.dnfi.recording import read_rig
-from arlight.dnfi.server import ServerSettings
-from arlight.dnfi.vals import ValSettings
+from arlight.dnfi.server.atlas_builder import dilation_weights, rasterise, unwrap
+from arlight.dnfi.server.extraction import extract, read_stream
+from arlight.dnfi.server.pipeline import ServerSettings
+from arlight.dnfi.server.recording import read_rig
+from arlight.dnfi.server.vals import ValSettings
 from arlight.eval.bench_dnfi_server import path_traced_irradiance
 from arlight.world.fisheye_rig import simulate_fisheye_rig
 from arlight.world.renderer import RealityRenderer, RenderSettings
@@ -106,7 +106,7 @@ def test_objects_pass_light_to_each_other(tmp_path, monkeypatch):
     from arlight.core import sh
     from arlight.core.backend import mitsuba
     from arlight.core.sampling import sample_uniform_sphere
-    from arlight.dnfi.server import LightServer
+    from arlight.dnfi.server.pipeline import LightServer
 
     monkeypatch.setenv("ARLIGHT_CACHE", str(tmp_path / "cache"))
     blobs = [{"name": f"blob{k}", "mesh": "builtin:object", "material": "white", "position": (x, 0.0, 1.5),
@@ -140,8 +140,8 @@ def test_objects_pass_light_to_each_other(tmp_path, monkeypatch):
 def test_a_cameras_calibration_corrects_its_frames(tiny_rig, tmp_path):
     import json
 
-    from arlight.dnfi.calibration import Calibration
-    from arlight.dnfi.recording import RecordingError
+    from arlight.dnfi.server.calibration import Calibration
+    from arlight.dnfi.server.recording import RecordingError
 
     _, recording = tiny_rig
     matrix = np.array([[0.9, 0.1, 0.0], [0.05, 1.1, -0.05], [0.0, -0.1, 1.2]])
@@ -160,7 +160,7 @@ def test_a_cameras_calibration_corrects_its_frames(tiny_rig, tmp_path):
 
 
 def test_a_camera_without_a_new_frame_keeps_its_last(tiny_rig):
-    from arlight.dnfi.server import LightServer
+    from arlight.dnfi.server.pipeline import LightServer
 
     _, recording = tiny_rig
     settings = ServerSettings(atlas=96, tau=0.3, smoothing=1.0, vals=ValSettings(clusters=4))

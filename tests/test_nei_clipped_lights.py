@@ -9,7 +9,7 @@ from arlight.core import device_arrays
 from arlight.core.backend import mitsuba
 from arlight.core.colour import luminance
 from arlight.core.pointcloud_io import PointCloud
-from arlight.nei.clipped_lights import (
+from arlight.nei.lights.clipped_lights import (
     RecoverySettings,
     clipped_lights,
     colour_groups,
@@ -170,7 +170,7 @@ def test_light_patches_keep_the_lights_power_and_where_it_is():
 
 
 def test_the_gains_are_fitted_once_per_cloud_and_kept(cornell, tmp_path, monkeypatch):
-    from arlight.nei import clipped_lights as module
+    from arlight.nei.lights import clipped_lights as module
 
     cloud, _ = cornell
     cache = tmp_path / "recovered_lights.json"

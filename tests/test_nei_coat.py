@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 from arlight.core.materials import ObjectMaterial
-from arlight.nei.coat import DIELECTRIC_F0
-from arlight.nei.differential_background import DifferentialPlan
-from arlight.nei.impostor_tracing import ImpostorTracer
-from arlight.nei.light_sources import DeviceLights, LightShadowPlan, light_irradiance
-from arlight.nei.material_estimation import estimate_reflectance
-from arlight.nei.surface_gloss import SurfaceGloss, cell_keys
-from arlight.nei.virtual_object import VirtualObject
+from arlight.nei.augment.differential_background import DifferentialPlan
+from arlight.nei.augment.material_estimation import estimate_reflectance
+from arlight.nei.environment.impostor_tracing import ImpostorTracer
+from arlight.nei.lights.coat import DIELECTRIC_F0
+from arlight.nei.lights.sampled_lights import DeviceLights, LightShadowPlan, light_irradiance
+from arlight.nei.lights.surface_gloss import SurfaceGloss, cell_keys
+from arlight.nei.object.virtual_object import VirtualObject
 from test_nei_rendering import furnace, sphere_mesh, split_furnace
 
 # the cosine-weighted mean of 1 - F over the hemisphere: 2 int_0^1 (1 - F(mu)) mu dmu, with

@@ -3,14 +3,14 @@
 import numpy as np
 
 from arlight.core.colour import linear_to_gamma
-from arlight.nei.compensation import (
+from arlight.nei.acquisition.compensation import (
     ColourCompensator,
     CompensationSettings,
     approximation,
     linear_estimate,
     pair_weights,
 )
-from arlight.nei.pair_selection import Pair, hue_saturation_distance, select_pairs
+from arlight.nei.acquisition.pair_selection import Pair, hue_saturation_distance, select_pairs
 
 TRUE = np.array([[1.30, 0.05, 0.00], [0.02, 1.10, 0.03], [0.00, 0.04, 0.85]])
 
@@ -96,7 +96,7 @@ def test_blurring_the_input_like_the_reference_removes_the_texture_bias(rng):
     import cv2
 
     from arlight.core.colour import gamma_to_linear
-    from arlight.nei.acquisition import selection_input
+    from arlight.nei.acquisition.pipeline import selection_input
 
     h, w = 120, 160
     texture = rng.uniform(0.05, 0.6, (h // 2, w // 2, 3))

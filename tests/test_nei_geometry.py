@@ -5,10 +5,10 @@ import pytest
 
 from arlight.core.cameras import PinholeCamera
 from arlight.core.pose import look_at
-from arlight.nei.hash_grid import ORDER_CELL, HashGrid
-from arlight.nei.normals import NormalSettings, estimate_normals
-from arlight.nei.push_pull import push_pull
-from arlight.nei.splatting import splat
+from arlight.nei.acquisition.hash_grid import ORDER_CELL, HashGrid
+from arlight.nei.acquisition.normals import NormalSettings, estimate_normals
+from arlight.nei.acquisition.push_pull import push_pull
+from arlight.nei.acquisition.splatting import splat
 
 CAMERA = PinholeCamera(160, 120, 130.0, 130.0, 79.5, 59.5)
 
@@ -174,7 +174,7 @@ def test_splat_sums_do_not_depend_on_the_samples_order(rng):
     bit (the threads' float adds gave sums that differed in their last bits from run to run), and
     each pixel's mean radiance that of its samples (fixed point, within 1e-7)."""
     from arlight.core import device_arrays
-    from arlight.nei.hash_grid import GridSamples
+    from arlight.nei.acquisition.hash_grid import GridSamples
 
     pose = look_at([0, 0, 0], [0, 0, 1], up=(0, -1, 0))
     n = 200_000
@@ -258,7 +258,7 @@ def test_the_frames_own_depth_places_the_surface_where_it_measured_one():
     """SplatBuffer.surface with a measured depth: the measured z where it has one, the splatted
     z elsewhere, both on the pixels' rays (backproject_depth, moved by the pose, as reference)."""
     from arlight.core.cameras import backproject_depth, pixel_grid
-    from arlight.nei.splatting import SplatBuffer
+    from arlight.nei.acquisition.splatting import SplatBuffer
 
     camera = PinholeCamera(8, 6, 7.0, 7.0, 3.5, 2.5)
     pose = look_at(np.array([1.0, 1.5, 2.0]), np.array([0.0, 0.5, -1.0]))

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from arlight.core.pointcloud_io import PointCloud
-from arlight.nei.coat import DIELECTRIC_F0, fresnel_shape
-from arlight.nei.surface_gloss import (
+from arlight.nei.lights.coat import DIELECTRIC_F0, fresnel_shape
+from arlight.nei.lights.surface_gloss import (
     GlossObservations,
     GlossSettings,
     SurfaceGloss,
@@ -116,9 +116,9 @@ def test_a_black_sphere_in_the_mirror_cone_hides_its_solid_angle_of_the_reflecti
     sr points at a black sphere of angular radius asin(r / d): the reflection loses k_s times the
     sphere's share of the cone, 2 pi (1 - cos) / 0.3."""
     from arlight.core.materials import ObjectMaterial
-    from arlight.nei.glossy_reflection import glossy_difference
-    from arlight.nei.impostor_tracing import ImpostorTracer
-    from arlight.nei.virtual_object import VirtualObject
+    from arlight.nei.augment.glossy_reflection import glossy_difference
+    from arlight.nei.environment.impostor_tracing import ImpostorTracer
+    from arlight.nei.object.virtual_object import VirtualObject
 
     offset, radius, distance, aperture, k_s = 0.01, 0.1, 0.5, 0.3, 0.05
     impostor, _, floor_point = black_sphere_over_floor(0.5, 0.2)
@@ -144,7 +144,7 @@ def test_a_black_sphere_in_the_mirror_cone_hides_its_solid_angle_of_the_reflecti
 def test_a_frame_that_cannot_be_read_is_skipped_and_counted(tmp_path):
     from arlight.capture import open_capture
     from arlight.capture.arlight_format import write_arlight
-    from arlight.nei.surface_gloss import surface_gloss
+    from arlight.nei.lights.surface_gloss import surface_gloss
     from capture_fixtures import synthetic_frames
 
     frames = synthetic_frames(4)
@@ -159,7 +159,7 @@ def test_a_frame_that_cannot_be_read_is_skipped_and_counted(tmp_path):
 
 
 def test_the_gloss_is_fitted_once_per_cloud_and_frames_and_kept(tmp_path, monkeypatch):
-    from arlight.nei import surface_gloss as module
+    from arlight.nei.lights import surface_gloss as module
 
     rng = np.random.default_rng(0)
     cloud = PointCloud(rng.uniform(size=(50, 3)).astype(np.float32), np.tile(np.float32([0, 1, 0]), (50, 1)),

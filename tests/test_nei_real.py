@@ -5,7 +5,7 @@ import numpy as np
 from arlight.capture import open_capture
 from arlight.capture.frame import Capture
 from arlight.eval.compensation_metrics import reprojected_log_ratio
-from arlight.nei.reconstruction import reconstruct
+from arlight.nei.acquisition.reconstruction import reconstruct
 from conftest import require_shared
 
 

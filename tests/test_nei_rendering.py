@@ -13,21 +13,22 @@ from scipy import stats
 from arlight.core import cubemap, device_arrays
 from arlight.core.backend import mitsuba
 from arlight.core.cameras import PinholeCamera, camera_rays, pixel_grid
+from arlight.core.lanes import lane_rng
 from arlight.core.materials import ObjectMaterial
 from arlight.core.mesh import TriangleMesh
 from arlight.core.pointcloud_io import PointCloud
 from arlight.core.pose import invert, look_at
-from arlight.nei.cone_tracing import VoxelConeTracer
-from arlight.nei.differential_background import DifferentialPlan
-from arlight.nei.distance_impostor import DistanceImpostor
-from arlight.nei.environment_map import EnvironmentMapQuery
-from arlight.nei.hash_grid import HashGrid
-from arlight.nei.impostor_tracing import ImpostorTracer
-from arlight.nei.material_estimation import estimate_reflectance
-from arlight.nei.object_shading import shade_object
-from arlight.nei.scene_volume import SceneVolume
-from arlight.nei.surface_sampling import lane_rng, surface_cone
-from arlight.nei.virtual_object import PrimaryHits, VirtualObject
+from arlight.nei.acquisition.hash_grid import HashGrid
+from arlight.nei.augment.differential_background import DifferentialPlan
+from arlight.nei.augment.material_estimation import estimate_reflectance
+from arlight.nei.environment.cone_tracing import VoxelConeTracer
+from arlight.nei.environment.distance_impostor import DistanceImpostor
+from arlight.nei.environment.environment_map import EnvironmentMapQuery
+from arlight.nei.environment.impostor_tracing import ImpostorTracer
+from arlight.nei.environment.scene_volume import SceneVolume
+from arlight.nei.environment.surface_sampling import surface_cone
+from arlight.nei.object.shading import shade_object
+from arlight.nei.object.virtual_object import PrimaryHits, VirtualObject
 
 ROOM = np.array([4.0, 3.0, 5.0])
 FACE_COLOURS = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 0], [0, 1, 1], [1, 0, 1]], float)
@@ -444,7 +445,7 @@ def test_differential_shadow_of_a_sphere_matches_its_view_factor():
 def split_furnace():
     """The white furnace (radiance 1) with walls facing inwards, split at a quarter of its
     radiance (:class:`ExtractedLights`): (lights, the room's tracer, the dimmed room's tracer)."""
-    from arlight.nei.light_sources import ExtractedLights
+    from arlight.nei.lights.sampled_lights import ExtractedLights
 
     cloud = box_room(0.03, uniform=1.0)
     walls = np.isclose(cloud.positions, 0.0, atol=1e-6) | np.isclose(cloud.positions, ROOM, atol=1e-6)
@@ -463,7 +464,7 @@ def test_extracted_lights_and_the_dimmed_room_keep_the_shadow_of_a_sphere():
     """The white furnace split at a quarter of its radiance: the cones read a room of 1/4 and
     the shadow rays to the lights hold the other 3/4, so each gives its share of the view
     factor's shadow (see the test above) and together the whole."""
-    from arlight.nei.light_sources import DeviceLights, LightShadowPlan
+    from arlight.nei.lights.sampled_lights import DeviceLights, LightShadowPlan
 
     height, radius, offset = 0.5, 0.2, 0.01
     lights, full, hidden, dimmed = split_furnace()
@@ -493,7 +494,7 @@ def test_an_object_lit_by_lights_sampled_apart_reflects_what_the_whole_furnace_g
     """The split furnace: cones into the dimmed room (1/4) plus shadow rays to the lights (3/4)
     shade a sphere's top as the whole furnace does, its directional albedo, with and without the
     self-shadow march (a convex object never shadows itself)."""
-    from arlight.nei.light_sources import DeviceLights, SampledLights
+    from arlight.nei.lights.sampled_lights import DeviceLights, SampledLights
 
     lights, full, hidden, _ = split_furnace()
     sampled = SampledLights(DeviceLights(lights), hidden, full)
@@ -513,7 +514,7 @@ def test_more_shadow_rays_per_object_pixel_keep_its_radiance_and_lower_its_noise
     """The sphere's top in the split furnace, 16 BRDF samples a pixel: 64 shadow rays to the
     lights instead of one per BRDF sample give the same mean, the directional albedo, and
     spread less from pixel to pixel (the lights hold 3/4 of the furnace's light)."""
-    from arlight.nei.light_sources import DeviceLights, SampledLights
+    from arlight.nei.lights.sampled_lights import DeviceLights, SampledLights
 
     lights, full, hidden, _ = split_furnace()
     sampled = SampledLights(DeviceLights(lights), hidden, full)
@@ -536,7 +537,7 @@ def test_the_objects_bounce_with_lights_sampled_apart_is_shaded_by_its_own_body(
     still keeps albedo L (1 - F), and the outer face albedo times the dimmed room's 1/4 plus the
     irradiance / pi of every light summed in NumPy (nothing hides them from it: the room is
     convex and the plates above), which the density's areas make 3.7 % more than 3/4."""
-    from arlight.nei.light_sources import DeviceLights, SampledLights
+    from arlight.nei.lights.sampled_lights import DeviceLights, SampledLights
 
     lights, full, hidden, _ = split_furnace()
     sampled = SampledLights(DeviceLights(lights), hidden, full)
@@ -563,7 +564,7 @@ def test_lights_drawn_towards_a_focus_keep_the_irradiance_and_lower_its_noise():
     half and half, against the sum over every light in NumPy; the focused and the mixed draws'
     lanes spread at most half as much (the floor's lights under the point dominate and power
     alone rarely draws them)."""
-    from arlight.nei.light_sources import DeviceLights
+    from arlight.nei.lights.sampled_lights import DeviceLights
 
     lights, _, hidden, _ = split_furnace()
     point, down = np.array([2.0, 0.04, 2.5]), np.array([0.0, -1.0, 0.0])
@@ -644,7 +645,8 @@ def plate_bounce(obj: VirtualObject, environment, point: np.ndarray, normal: np.
                  count: int = 8192):
     """Mean radiance of the object's diffuse bounce from ``count`` lanes at one surface point, the
     object's own volume shading it; ``environment`` a query (or an impostor to trace)."""
-    from arlight.nei.object_volume import ObjectHit
+    from arlight.nei.object.bounce import diffuse_bounce
+    from arlight.nei.object.volume import ObjectHit
 
     mi = mitsuba()
     hit = ObjectHit(mi.Float(np.zeros(count, np.float32)), mi.Float(np.zeros(count, np.float32)),
@@ -652,7 +654,7 @@ def plate_bounce(obj: VirtualObject, environment, point: np.ndarray, normal: np.
                     mi.Color3f(0.5, 0.5, 0.5))
     if isinstance(environment, DistanceImpostor):
         environment = ImpostorTracer(environment)
-    return device_arrays.host(hit.bounce(environment, obj.volume.voxel, 3, obj.volume, lights)).mean(axis=0)
+    return device_arrays.host(diffuse_bounce(hit, environment, obj.volume.voxel, 3, obj.volume, lights)).mean(axis=0)
 
 
 def parallel_plates():

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
+from arlight.core import disk_cache
 from arlight.core.cameras import PinholeCamera, camera_rays, pixel_grid
 from arlight.core.pose import look_at
-from arlight.world import render_cache
 from arlight.world.fisheye_rig import fisheye_camera
 from arlight.world.renderer import RealityRenderer, RenderSettings
 from world_fixtures import BASE, ROOM, box_room
@@ -92,7 +92,7 @@ def test_renders_are_deterministic_by_seed_and_cached(tmp_path, monkeypatch):
     assert not np.array_equal(other.radiance, first.radiance)
     renderer.render(camera, pose, RenderSettings(spp=8, seed=4))
     assert len(list(tmp_path.glob("*.npz"))) == 2
-    assert render_cache.cache_dir() == tmp_path
+    assert disk_cache.cache_dir() == tmp_path
 
 
 def test_an_object_that_changes_nothing_gives_a_zero_difference(monkeypatch):

@@ -11,19 +11,22 @@ from rich.console import Console
 from arlight.capture import CaptureError, open_capture
 from arlight.cli.options import index_ranges, indices, vector3
 from arlight.cli.progress import progress_bars
+from arlight.cli.settings_options import settings_options
 from arlight.core.materials import ObjectMaterial
 from arlight.core.mesh import MeshError
 from arlight.core.pointcloud_io import PointCloudError
-from arlight.nei.acquisition import AcquisitionSettings
-from arlight.nei.augment_capture import augment_capture, requested_frames
-from arlight.nei.augment_outputs import ReconstructionError, read_reconstruction
-from arlight.nei.augmentation import METHODS, AugmentSettings
-from arlight.nei.quality import PRESETS, preset
-from arlight.nei.surface_gloss import GlossSettings, spaced_sources
-from arlight.nei.virtual_object import VirtualObject
+from arlight.nei.acquisition.pipeline import AcquisitionSettings
+from arlight.nei.augment.augmenter import METHODS, AugmentSettings
+from arlight.nei.augment.outputs import ReconstructionError, read_reconstruction
+from arlight.nei.augment.quality import PRESETS, preset
+from arlight.nei.augment.run import augment_capture, requested_frames
+from arlight.nei.lights.surface_gloss import GlossSettings, spaced_sources
+from arlight.nei.object.virtual_object import VirtualObject
 from arlight.world.mitsuba_scene import load_scene_mesh
 
 
+@settings_options(AugmentSettings, ("method", "progressive", "light_samples", "object_light_samples",
+                                    "recover_lights", "glossy_surfaces", "frame_depth"))
 def augment(
     recon: Path = typer.Argument(..., help="Reconstruction folder written by `arlight capture`."),
     object: str = typer.Option("shared:meshes/bun_zipper_res2.ply", "--object",
@@ -32,34 +35,18 @@ def augment(
     scale: float = typer.Option(1.0, min=1e-6, help="Uniform scale of the mesh."),
     rotate_y: float = typer.Option(0.0, "--rotate-y", help="Rotation about the object's up axis, degrees."),
     up: str = typer.Option("0,1,0", help="X,Y,Z: the capture's up direction (7-Scenes: 0,-1,0)."),
-    method: str = typer.Option("dit", help=f"Environment representation: {', '.join(METHODS)}."),
     quality: str = typer.Option("med", help=f"Preset of thesis section 7.6.4: {', '.join(PRESETS)}."),
-    progressive: int = typer.Option(1, min=1, help="Passes averaged per frame (new seeds, sub-pixel jitter)."),
-    light_samples: int = typer.Option(AugmentSettings().light_samples, min=0,
-                                      help="Shadow rays per pixel to the bright lights extracted from the "
-                                      "point cloud (0: all light through the cones, as in the thesis)."),
-    object_light_samples: int = typer.Option(AugmentSettings().object_light_samples, min=0,
-                                             help="Shadow rays per object pixel to the same lights (at least one "
-                                             "per BRDF sample)."),
-    recover_lights: bool = typer.Option(True, "--recover-lights/--keep-clipped-lights",
-                                        help="Scale the lights the camera saturated by gains fitted to the room's "
-                                        "shading (arlight.nei.clipped_lights), or keep them as captured."),
-    glossy_surfaces: bool = typer.Option(True, "--glossy-surfaces/--matte-surfaces",
-                                         help="Fit the real surfaces' gloss to the capture, so that the object shows "
-                                         "in a glossy table (arlight.nei.surface_gloss), or take them all as "
-                                         "Lambertian, as the thesis does."),
-    frame_depth: bool = typer.Option(True, "--frame-depth/--cloud-depth",
-                                     help="Place the real surfaces at each frame's own dense depth where it has "
-                                     "one, or at the point cloud's splatted depth only, as the thesis does."),
     material: str = typer.Option("lambert", help="Object material: lambert, phong or metal."),
     albedo: str = typer.Option("0.7,0.7,0.7", help="R,G,B diffuse albedo of the object."),
     frames: str = typer.Option("", help="Frame indices to augment, e.g. 0,5,10-20 (default: all)."),
     capture: Path = typer.Option(None, help="The capture's folder, if it moved since `arlight capture`."),
     out: Path = typer.Option(..., "--out", help="Output folder."),
+    overrides: dict | None = None,
 ) -> None:
     """Write augmented PNG frames, an MP4, the difference images and the timing table."""
     console = Console()
     try:
+        method = overrides["method"]
         if method not in METHODS:
             raise typer.BadParameter(f"{method!r}: use {', '.join(METHODS)}", param_hint="--method")
         try:
@@ -75,13 +62,10 @@ def augment(
         if obj.volume.boundary_edges:
             console.print(f"[yellow]note:[/yellow] {object} is not watertight ({obj.volume.boundary_edges} open "
                           f"edges); inside votes disagree for {obj.volume.disagreement:.1%} of its voxels")
-        note = None if recover_lights else stored.cloud.clipping_note()
+        note = None if overrides["recover_lights"] else stored.cloud.clipping_note()
         if note:
             console.print(f"[yellow]note:[/yellow] {note}")
-        settings = AugmentSettings(method=method, quality=chosen, progressive=progressive,
-                                   acquisition=AcquisitionSettings(gbuffer=stored.gbuffer), light_samples=light_samples,
-                                   object_light_samples=object_light_samples, recover_lights=recover_lights,
-                                   glossy_surfaces=glossy_surfaces, frame_depth=frame_depth)
+        settings = AugmentSettings(quality=chosen, acquisition=AcquisitionSettings(gbuffer=stored.gbuffer), **overrides)
         wanted = indices(frames) if frames else None
         source = open_capture(stored.capture, stored.format)
         present, missing = requested_frames(source, wanted)

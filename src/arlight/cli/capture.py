@@ -10,8 +10,8 @@ from rich.console import Console
 from arlight.capture import CaptureError, open_capture
 from arlight.cli.options import resolution as parse_resolution
 from arlight.cli.progress import progress_bar
-from arlight.nei.acquisition import AcquisitionSettings
-from arlight.nei.reconstruction import corrected_frame_writer, reconstruct, write_reconstruction
+from arlight.nei.acquisition.pipeline import AcquisitionSettings
+from arlight.nei.acquisition.reconstruction import corrected_frame_writer, reconstruct, write_reconstruction
 
 
 def capture(

@@ -18,29 +18,22 @@ import numpy as np
 import typer
 from rich.console import Console
 
-from arlight.capture import open_capture
 from arlight.cli.options import resolution as parse_resolution
-from arlight.cli.progress import progress_bar, progress_bars
+from arlight.cli.progress import progress_bars
 from arlight.core import backend
 from arlight.core.image_io import write_image
-from arlight.core.materials import ObjectMaterial
 from arlight.core.timing import StepTimer
 from arlight.eval.augmentation_metrics import augmentation_errors
-from arlight.nei.acquisition import AcquisitionSettings
-from arlight.nei.augment_capture import augment_capture
-from arlight.nei.augment_outputs import difference_picture, read_reconstruction
-from arlight.nei.augmentation import METHODS, AugmentSettings
-from arlight.nei.quality import PRESETS, preset
-from arlight.nei.reconstruction import reconstruct, write_reconstruction
-from arlight.nei.surface_gloss import GlossSettings, spaced_sources
-from arlight.nei.virtual_object import VirtualObject
-from arlight.world.builtin_scenes import builtin_scene
+from arlight.eval.office import simulate_office
+from arlight.nei.acquisition.pipeline import AcquisitionSettings
+from arlight.nei.augment.augmenter import METHODS, AugmentSettings
+from arlight.nei.augment.outputs import difference_picture, read_reconstruction
+from arlight.nei.augment.quality import PRESETS, preset
+from arlight.nei.augment.run import augment_capture
+from arlight.nei.lights.surface_gloss import GlossSettings, spaced_sources
 from arlight.world.groundtruth import augmentation_truth
-from arlight.world.mitsuba_scene import load_scene_mesh
-from arlight.world.mobile_capture import SimulationTruth, pinhole_for, simulate_mobile_capture
-from arlight.world.mobile_device import DeviceSettings, MobileDevice
+from arlight.world.mobile_device import MobileDevice
 from arlight.world.renderer import RenderSettings
-from arlight.world.trajectory import default_orbit, default_scan
 
 
 def demo(
@@ -64,22 +57,16 @@ def demo(
     chosen = preset(quality)
     size = parse_resolution(resolution)
     timer, start = StepTimer(), time.perf_counter()
-    scene, base_dir = builtin_scene("office")
-    camera = pinhole_for(*size, scene.view.fov_y_deg)
-    poses = np.concatenate([default_scan(scene).poses(scan_frames), default_orbit(scene).poses(orbit_frames)])
-    capture_dir, recon_dir = out / "capture", out / "reconstruction"
-    with timer.step("simulate capture"), progress_bar(console, "simulating the office", len(poses)) as advance:
-        simulate_mobile_capture(scene, base_dir, capture_dir, poses, camera, RenderSettings(spp=16),
-                                DeviceSettings(), on_frame=advance)
-    capture = open_capture(capture_dir)
-    with timer.step("capture (acquisition)"), progress_bar(console, "capturing the environment", len(capture)) as a:
-        reconstruction = reconstruct(capture, AcquisitionSettings(gbuffer=size), on_frame=a)
-        write_reconstruction(reconstruction, recon_dir, capture)
-    placed = scene.virtual_objects[0]
-    mesh = load_scene_mesh(placed.mesh, base_dir)
-    obj = VirtualObject(mesh, placed.position, placed.scale, placed.rotate_y_deg,
-                        ObjectMaterial("lambert", tuple(scene.materials[placed.material].albedo)), chosen.object_volume)
-    orbit = list(range(scan_frames, len(poses)))
+    with progress_bars(console) as bar:
+        rendered = bar("simulating the office", scan_frames + orbit_frames)
+        captured = bar("capturing the environment", scan_frames + orbit_frames)
+        with timer.step("simulate and capture"):
+            office = simulate_office(out, scan_frames, orbit_frames, size, on_rendered=rendered,
+                                     on_reconstructed=captured)
+    scene, base_dir, camera, capture, reconstruction = (office.scene, office.base_dir, office.camera, office.capture,
+                                                        office.reconstruction)
+    obj = office.bunny(chosen.object_volume)
+    orbit = office.orbit
     settings = AugmentSettings(method=method, quality=chosen, acquisition=AcquisitionSettings(gbuffer=size))
     shown = orbit[len(orbit) // 2]
     kept = {}
@@ -92,10 +79,10 @@ def demo(
                 kept["result"] = result
             advance()
 
-        stored = read_reconstruction(recon_dir)
+        stored = read_reconstruction(out / "reconstruction")
         figures, augmenter = augment_capture(stored, obj, settings, out / "augmented", orbit,
                                              capture, on_frame=keep, on_gloss_frame=gloss_frame)
-    truth = SimulationTruth.read(capture_dir)
+    truth = office.truth
     with timer.step("ground truth frame"):
         frame_truth = augmentation_truth(scene, base_dir, camera, truth.poses[shown], RenderSettings(spp=spp, seed=1),
                                          MobileDevice(camera, truth.settings), truth.states[shown])

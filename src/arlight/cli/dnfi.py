@@ -14,13 +14,14 @@ from arlight.cli.rig_source import Dynamic, rig_from_source
 from arlight.core.colour import linear_to_srgb, luminance
 from arlight.core.image_io import write_image
 from arlight.core.materials import ObjectMaterial
-from arlight.dnfi.client_renderer import CLIENT_STEPS, ClientRenderer, ClientSettings
-from arlight.dnfi.client_shading import KINDS
-from arlight.dnfi.extraction import STREAM, extract, read_stream
-from arlight.dnfi.light_culling import STRATEGIES
-from arlight.dnfi.recording import RecordingError
-from arlight.dnfi.server import ServerSettings
-from arlight.dnfi.vals import ValSettings
+from arlight.dnfi.client.culling import STRATEGIES
+from arlight.dnfi.client.renderer import CLIENT_STEPS, ClientRenderer, ClientSettings
+from arlight.dnfi.client.shading import KINDS
+from arlight.dnfi.server.extraction import STREAM, extract, read_stream
+from arlight.dnfi.server.pipeline import ServerSettings
+from arlight.dnfi.server.recording import RecordingError
+from arlight.dnfi.server.vals import ValSettings
+from arlight.eval.simulated_client import simulated_client
 from arlight.world.builtin_scenes import open_scene
 from arlight.world.mobile_capture import pinhole_for
 from arlight.world.scene import SceneError
@@ -74,7 +75,7 @@ def calibrate_command(
     """Photometric calibration of a server camera (thesis 5.1.1): response curve from an exposure
     stack, 3x3 colour matrix from a ColorChecker in view. Name the file as a camera's
     ``calibration`` in rig.json and its frames are colour corrected (docs/light-model.md)."""
-    from arlight.dnfi.calibration import CalibrationError, calibrate, checker_centres, stack_entries
+    from arlight.dnfi.server.calibration import CalibrationError, calibrate, checker_centres, stack_entries
 
     console = Console()
     try:
@@ -135,7 +136,8 @@ def render_command(
         camera = pinhole_for(width, height, world.view.fov_y_deg)
         if material not in KINDS:
             raise typer.BadParameter(f"{material!r}: use {', '.join(KINDS)}", param_hint="--material")
-        renderer = ClientRenderer(world, base_dir, camera, ClientSettings(culling=culling, tile=tile, alpha=alpha,
+        room, images = simulated_client(world, base_dir)
+        renderer = ClientRenderer(room, images, camera, ClientSettings(culling=culling, tile=tile, alpha=alpha,
                                                                           material=ObjectMaterial(material)))
         poses = camera_path(camera_path_file, renderer, frames)
         report = []

@@ -9,7 +9,7 @@ from pathlib import Path
 from rich.console import Console
 
 from arlight.cli.progress import progress_bar
-from arlight.dnfi.recording import RigRecording, read_rig
+from arlight.dnfi.server.recording import RigRecording, read_rig
 from arlight.world.builtin_scenes import open_scene
 from arlight.world.fisheye_rig import DynamicLight, simulate_fisheye_rig
 from arlight.world.renderer import RenderSettings

@@ -19,10 +19,10 @@ from arlight.cli.rig_source import rig_from_source
 from arlight.core.colour import linear_to_srgb
 from arlight.core.image_io import write_image
 from arlight.core.pose import look_at
+from arlight.dnfi.client.preview import ObjectPreview
 from arlight.dnfi.codec import encode
-from arlight.dnfi.preview import ObjectPreview
-from arlight.dnfi.recording import RecordingError
-from arlight.dnfi.server import LightServer, ServerSettings
+from arlight.dnfi.server.pipeline import LightServer, ServerSettings
+from arlight.dnfi.server.recording import RecordingError
 from arlight.net.client import LightModelClient
 from arlight.net.server import LightModelServer
 from arlight.world.mitsuba_scene import load_scene_mesh

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from arlight.core import device_arrays
-from arlight.core.backend import mitsuba
+from arlight.core.backend import dr, mi
 
 
 class AliasTable:
@@ -53,9 +53,6 @@ class AliasTable:
         """One outcome (mi.UInt32) per lane of uniform 32-bit integers ``bits`` (mi.UInt32): the
         high part of bits x K picks the slot, the low part decides between it and its alias, so
         the choice within the slot keeps 32 bits (a float32 u x K leaves it K x 2^-24 steps)."""
-        mi = mitsuba()
-        import drjit as dr
-
         count = len(self)
         slot = dr.mul_hi(bits, mi.UInt32(count))
         within = mi.Float(bits * mi.UInt32(count)) * (1.0 / 4294967296.0)  # low 32 bits of bits x K, in [0, 1]

@@ -5,11 +5,15 @@ SIMD, Embree), ``cuda`` is ``cuda_ad_rgb`` (NVIDIA GPU, OptiX), ``auto`` (the de
 when a usable GPU is present and the CPU otherwise. There is no silent fallback to a scalar
 variant: if neither works, :class:`BackendError` says what to install.
 
-Everything else gets Mitsuba and Dr.Jit through :func:`mitsuba`, so the variant is set exactly once::
+Every other module imports Mitsuba and Dr.Jit from here, at module level::
 
-    from arlight.core import backend
-    mi = backend.mitsuba()     # variant set on first call
+    from arlight.core.backend import dr, mi     # variant and libLLVM set up on the first such import
     Float = mi.Float
+
+``mi`` and ``dr`` are resolved lazily (PEP 562's module ``__getattr__``), so this module itself
+imports without side effects and :class:`BackendError` can always be caught; the first import of
+either name chooses the variant, once for the process, and raises :class:`BackendError` if none
+works.
 """
 
 from __future__ import annotations
@@ -145,3 +149,15 @@ def _gpu_name() -> str | None:
         capture_output=True, text=True, check=False,
     )
     return result.stdout.strip().splitlines()[0] if result.stdout.strip() else "CUDA device"
+
+
+def __getattr__(name: str):
+    """``mi``: the ``mitsuba`` module with the variant set; ``dr``: ``drjit`` after that set-up."""
+    if name == "mi":
+        return mitsuba()
+    if name == "dr":
+        mitsuba()
+        import drjit
+
+        return drjit
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

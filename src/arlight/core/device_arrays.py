@@ -10,15 +10,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from arlight.core.backend import mitsuba
+from arlight.core.backend import dr, mi
 
 
 def _owned(column: np.ndarray):
     """A 1D float32 array in memory Dr.Jit allocated: the mapped NumPy memory times an opaque 1
     (dr.copy and an identity gather are optimised away and leave the mapped memory in place)."""
-    mi = mitsuba()
-    import drjit as dr
-
     column = np.ascontiguousarray(column, np.float32)
     if column.size == 0:  # nothing to align, and a width-1 factor cannot meet width 0
         return mi.Float()
@@ -29,9 +26,6 @@ def _owned(column: np.ndarray):
 
 def uints(array: np.ndarray):
     """(N,) -> mi.UInt32 in memory Dr.Jit allocated (the mapped NumPy memory plus an opaque 0)."""
-    mi = mitsuba()
-    import drjit as dr
-
     array = np.ascontiguousarray(array, np.uint32)
     if array.size == 0:
         return mi.UInt32()
@@ -42,17 +36,17 @@ def uints(array: np.ndarray):
 
 def points(array: np.ndarray):
     """(N, 3) -> mi.Point3f."""
-    return mitsuba().Point3f(*[_owned(c) for c in np.asarray(array).T])
+    return mi.Point3f(*[_owned(c) for c in np.asarray(array).T])
 
 
 def vectors(array: np.ndarray):
     """(N, 3) -> mi.Vector3f."""
-    return mitsuba().Vector3f(*[_owned(c) for c in np.asarray(array).T])
+    return mi.Vector3f(*[_owned(c) for c in np.asarray(array).T])
 
 
 def rays(origins: np.ndarray, directions: np.ndarray):
     """(N, 3) origins and directions -> mi.Ray3f."""
-    return mitsuba().Ray3f(points(origins), vectors(directions))
+    return mi.Ray3f(points(origins), vectors(directions))
 
 
 def floats(array: np.ndarray):
@@ -70,9 +64,6 @@ def exact_sums(values, index, active, slots: int) -> np.ndarray:
     rounded to 1 / FIXED_POINT and added as an int64. The threads' float adds gave sums that
     differed in their last bits from run to run (the same capture reconstructed twice differed
     from its 6th frame on, and the caches keyed by the cloud's hash missed)."""
-    mi = mitsuba()
-    import drjit as dr
-
     count = len(values)
     sums = dr.zeros(mi.Int64, slots * count)
     base = index * count
@@ -88,7 +79,6 @@ def host(value, dtype=np.float64) -> np.ndarray:
     Evaluated first and read component by component: converting a 3-vector whole fuses a scatter
     into one packed buffer (offsets N and 2N compiled in as literals) into the kernel that
     computes it, which made that kernel different for every lane count."""
-    import drjit as dr
 
     dr.eval(value)
     if dr.depth_v(value) == 1:
@@ -102,7 +92,6 @@ def block_means(value, block: int) -> np.ndarray:
     back; NumPy's mean over the middle axis of an (N, block, 3) array was the slowest step of the
     NEI material estimation. All components are evaluated together first (read one by one, a ray
     query behind them would run once per component)."""
-    import drjit as dr
 
     dr.eval(value)
     if dr.depth_v(value) == 1:
@@ -112,7 +101,6 @@ def block_means(value, block: int) -> np.ndarray:
 
 def take(value, index):
     """Lanes ``index`` (mi.UInt32) of a device array: Float, or a 3-vector type gathered per component."""
-    import drjit as dr
 
     if dr.depth_v(value) == 1:
         return dr.gather(type(value), value, index)

@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from arlight.core.backend import mi
+
 
 class MeshError(ValueError):
     """A mesh file could not be read or holds no usable triangles; the message names the file."""
@@ -102,9 +104,7 @@ class TriangleMesh:
 
     def to_mitsuba(self, name: str = "mesh", bsdf=None):
         """A ``mitsuba.Mesh`` of the active variant (see :mod:`arlight.core.backend`)."""
-        from arlight.core.backend import mitsuba
 
-        mi = mitsuba()
         props = mi.Properties()
         if bsdf is not None:
             props["bsdf"] = bsdf

@@ -29,18 +29,19 @@ from rich.table import Table
 
 from arlight.core.pose import look_at
 from arlight.core.timing import StepTimer
-from arlight.dnfi.client_renderer import ClientRenderer, ClientSettings
-from arlight.dnfi.light_comparison import method_models
-from arlight.dnfi.recording import read_rig
-from arlight.dnfi.server import LightServer, ServerSettings
-from arlight.dnfi.vals import ValSettings, extract_vals
+from arlight.dnfi.client.renderer import ClientRenderer, ClientSettings
+from arlight.dnfi.server.pipeline import LightServer, ServerSettings
+from arlight.dnfi.server.recording import read_rig
+from arlight.dnfi.server.vals import ValSettings, extract_vals
 from arlight.eval.augmentation_metrics import relative_rmse
+from arlight.eval.light_comparison import method_models
 from arlight.eval.machine import machine_info
+from arlight.eval.simulated_client import SimulatedCamera, client_room, simulated_client
 from arlight.world.builtin_scenes import builtin_scene
 from arlight.world.fisheye_rig import simulate_fisheye_rig
 from arlight.world.groundtruth import AugmentationTruth
 from arlight.world.mobile_capture import pinhole_for
-from arlight.world.renderer import RenderSettings
+from arlight.world.renderer import RealityRenderer, RenderSettings
 
 STRATEGIES = ("hemisphere", "npc", "occupancy", "tll")
 KERNELS = {"early_out": True, "thesis": False}  # shade()'s early_out
@@ -73,10 +74,11 @@ def method_rmse(scene, base_dir, server, frame, lights: int, resolution: tuple[i
     and report the mean (``rel_rmse``) and the spread (``rel_rmse_each``)."""
     camera = pinhole_for(*resolution, scene.view.fov_y_deg)
     pose = look_at(np.asarray(scene.view.position), np.asarray(scene.view.look_at))
-    renderer = ClientRenderer(scene, base_dir, camera, ClientSettings(slices_per_frame=None))
+    world = RealityRenderer(scene, base_dir)
+    renderer = ClientRenderer(client_room(world), SimulatedCamera(world), camera, ClientSettings(slices_per_frame=None))
     log.info("figure 5.12: the path-traced truth at %d spp (cached after the first run)",
              truth_spp)
-    without, with_object, delta, delta_noise = renderer.world.render_difference(
+    without, with_object, delta, delta_noise = world.render_difference(
         camera, pose, RenderSettings(spp=truth_spp, seed=5))
     model, _ = extract_vals(frame.atlas, frame.direct, ValSettings(clusters=lights))
     model.sh = server.project_sh(frame.indirect)
@@ -102,7 +104,7 @@ def run(out: Path, frames: int = 8, resolution: tuple[int, int] = (960, 540), li
     """Run the benchmark; returns the figures (also written to ``out/dnfi-client.json``)."""
     scene, base_dir, model, server, frame = light_model(out, lights)
     camera = pinhole_for(*resolution, scene.view.fov_y_deg)
-    renderer = ClientRenderer(scene, base_dir, camera, ClientSettings(tile=tile, background_spp=4))
+    renderer = ClientRenderer(*simulated_client(scene, base_dir, spp=4), camera, ClientSettings(tile=tile))
     poses = renderer.approach(frames)
     per_kernel = {kernel: {s: [] for s in STRATEGIES} for kernel in KERNELS}
     pixels = resolution[0] * resolution[1]

@@ -17,13 +17,13 @@ import numpy as np
 from rich.table import Table
 
 from arlight.core import sh
-from arlight.core.backend import mitsuba
+from arlight.core.backend import mi
 from arlight.core.sampling import hammersley, sample_cosine_hemisphere, to_world
+from arlight.dnfi.client.shadow_maps import RAY_START
 from arlight.dnfi.codec import encode
 from arlight.dnfi.light_model import LightModel
-from arlight.dnfi.recording import read_rig
-from arlight.dnfi.server import LightServer, ServerSettings
-from arlight.dnfi.shadow_maps import RAY_START
+from arlight.dnfi.server.pipeline import LightServer, ServerSettings
+from arlight.dnfi.server.recording import read_rig
 from arlight.eval.machine import machine_info
 from arlight.world.builtin_scenes import builtin_scene
 from arlight.world.fisheye_rig import DynamicLight, simulate_fisheye_rig
@@ -41,7 +41,6 @@ def path_traced_irradiance(renderer: RealityRenderer, points: np.ndarray, normal
                            samples: int = 4096, seed: int = 0, max_depth: int = 8) -> np.ndarray:
     """Irradiance (N, 3) at points with normals by cosine-weighted path tracing of the real scene;
     ``max_depth`` 1 gives the light that comes straight from the emitters."""
-    mi = mitsuba()
     scene = renderer.mitsuba_scene("real")
     integrator = mi.load_dict({"type": "path", "max_depth": max_depth})
     local = sample_cosine_hemisphere(hammersley(samples))

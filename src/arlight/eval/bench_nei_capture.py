@@ -15,9 +15,9 @@ from arlight.core.image_io import read_image
 from arlight.core.shared_data import shared_data
 from arlight.eval.compensation_metrics import relative_transform_error, reprojected_log_ratio
 from arlight.eval.machine import machine_info
-from arlight.nei.acquisition import AcquisitionSettings
-from arlight.nei.normals import estimate_normals
-from arlight.nei.reconstruction import reconstruct
+from arlight.nei.acquisition.normals import estimate_normals
+from arlight.nei.acquisition.pipeline import AcquisitionSettings
+from arlight.nei.acquisition.reconstruction import reconstruct
 from arlight.world.builtin_scenes import builtin_scene
 from arlight.world.mobile_capture import SimulationTruth, pinhole_for, simulate_mobile_capture
 from arlight.world.mobile_device import DeviceSettings

@@ -10,14 +10,14 @@ however long that takes) gives the baseline, and ``mitsuba_time_to_equal_error_m
 needs to reach each entry's error; the ``med`` entries rendered from the simulator's true
 radiance (``with_true_radiance``) show what the LDR capture's clipped lights cost, and
 ``thesis_estimator`` renders them without the lights sampled apart (``light_samples`` 0,
-:mod:`arlight.nei.light_sources`). Every entry renders the cloud with its clipped lights'
-gains recovered once (:mod:`arlight.nei.clipped_lights`; ``light_recovery`` lists them beside
+:mod:`arlight.nei.lights.sampled_lights`). Every entry renders the cloud with its clipped lights'
+gains recovered once (:mod:`arlight.nei.lights.clipped_lights`; ``light_recovery`` lists them beside
 the true ones), ``lights_as_captured`` the ``med`` entries without. Every entry is also
 measured against the truth of the office with all its surfaces Lambertian
 (``lambertian_world``, the glossy table top made matte): the capture stays the glossy one, so
 the gap shows what the thesis's Lambertian model of the real surfaces (eq. 7.8) cannot render,
 the Bunny's reflection in the table. Every entry but the thesis estimator's renders the table's
-gloss, fitted once to the capture (:mod:`arlight.nei.surface_gloss`; ``surface_gloss`` says what
+gloss, fitted once to the capture (:mod:`arlight.nei.lights.surface_gloss`; ``surface_gloss`` says what
 was found); ``matte_surfaces`` renders the ``med`` entries with every real surface Lambertian.
 Difference images are compared as :mod:`arlight.eval.augmentation_metrics` describes (blurred
 alike, and with the truth's remaining variance taken out: ``*_noise_corrected``). Progressive
@@ -35,7 +35,6 @@ from pathlib import Path
 import numpy as np
 from rich.table import Table
 
-from arlight.capture import open_capture
 from arlight.core.colour import luminance
 from arlight.core.image_io import read_image
 from arlight.core.materials import ObjectMaterial
@@ -44,38 +43,22 @@ from arlight.core.pose import invert, transform_points
 from arlight.core.timing import StepTimer
 from arlight.eval.augmentation_metrics import BLUR_PX, augmentation_errors, convergence_errors, difference_errors
 from arlight.eval.machine import machine_info
-from arlight.nei.acquisition import AcquisitionSettings
-from arlight.nei.augment_outputs import timing_figures
-from arlight.nei.augmentation import METHODS, Augmenter, AugmentSettings
-from arlight.nei.clipped_lights import LightRecovery, recover_clipped_lights
-from arlight.nei.quality import PRESETS
-from arlight.nei.reconstruction import reconstruct, write_reconstruction
-from arlight.nei.surface_gloss import surface_gloss
-from arlight.nei.virtual_object import VirtualObject
-from arlight.world.builtin_scenes import builtin_scene
+from arlight.eval.office import simulate_office
+from arlight.nei.acquisition.pipeline import AcquisitionSettings
+from arlight.nei.augment.augmenter import METHODS, Augmenter, AugmentSettings
+from arlight.nei.augment.outputs import timing_figures
+from arlight.nei.augment.quality import PRESETS
+from arlight.nei.lights.clipped_lights import LightRecovery, recover_clipped_lights
+from arlight.nei.lights.surface_gloss import surface_gloss
+from arlight.nei.object.virtual_object import VirtualObject
 from arlight.world.groundtruth import augmentation_truth
-from arlight.world.mitsuba_scene import load_scene_mesh
-from arlight.world.mobile_capture import SimulationTruth, pinhole_for, simulate_mobile_capture
-from arlight.world.mobile_device import DeviceSettings, MobileDevice
+from arlight.world.mobile_capture import SimulationTruth
+from arlight.world.mobile_device import MobileDevice
 from arlight.world.renderer import RealityRenderer, RenderSettings
-from arlight.world.trajectory import default_orbit, default_scan
 
 MITSUBA_SPP = (1, 2, 4, 8, 16, 32, 64)
 MITSUBA_SEED_SAMPLES = 32  # samples per pixel summed over the seeds of one point of Mitsuba's curve, at least
 log = logging.getLogger(__name__)
-
-
-def simulate_office(out: Path, scan_frames: int, orbit_frames: int, resolution: tuple[int, int], spp: int):
-    """The capture (cached renders) and its reconstruction; returns (scene, base_dir, capture, truth, cloud)."""
-    scene, base_dir = builtin_scene("office")
-    camera = pinhole_for(*resolution, scene.view.fov_y_deg)
-    capture_dir = out / "office-scan"
-    poses = np.concatenate([default_scan(scene).poses(scan_frames), default_orbit(scene).poses(orbit_frames)])
-    simulate_mobile_capture(scene, base_dir, capture_dir, poses, camera, RenderSettings(spp=spp), DeviceSettings())
-    capture = open_capture(capture_dir)
-    reconstruction = reconstruct(capture, AcquisitionSettings(gbuffer=resolution))
-    write_reconstruction(reconstruction, out / "office-recon", capture)
-    return scene, base_dir, capture, SimulationTruth.read(capture_dir), reconstruction.pipeline.grid.cloud()
 
 
 def true_radiance_cloud(cloud: PointCloud, truth: SimulationTruth, camera, frames: range,
@@ -212,9 +195,11 @@ def run(out: Path, scan_frames: int = 48, orbit_frames: int = 12, resolution: tu
     progressive: the pass counts of progressive dit/high, each measured against the truth and
     against its own limit, ``limit_passes`` passes with other seeds."""
     log.info("the simulated office scan and its reconstruction (renders cached after the first run)")
-    scene, base_dir, capture, truth, cloud = simulate_office(out, scan_frames, orbit_frames, resolution, spp)
+    office = simulate_office(out, scan_frames, orbit_frames, resolution, spp)
+    scene, base_dir, capture, truth = office.scene, office.base_dir, office.capture, office.truth
+    cloud = office.reconstruction.pipeline.grid.cloud()
     placed = scene.virtual_objects[0]
-    mesh = load_scene_mesh(placed.mesh, base_dir)
+    mesh = office.bunny_mesh()
     albedo = tuple(scene.materials[placed.material].albedo)
     device = MobileDevice(capture.camera, truth.settings)
     frames = {f.index: f for f in capture.frames() if f.index in eval_frames}

@@ -16,6 +16,7 @@ from typing import Literal
 
 import numpy as np
 
+from arlight.core.backend import mi
 from arlight.core.cameras import EquidistantFisheyeCamera, ScaramuzzaCamera
 from arlight.core.image_io import write_image
 from arlight.core.pose import invert, look_at, transform_points
@@ -54,9 +55,7 @@ def rig_poses(scene: Scene, count: int = 4, inset: float = 0.12) -> np.ndarray:
 def coverage(renderer: RealityRenderer, cameras: list, poses: np.ndarray, points: np.ndarray,
              normals: np.ndarray) -> np.ndarray:
     """Which surface points (N, 3) with normals (N, 3) at least one camera sees: (N,) bool."""
-    from arlight.core.backend import mitsuba
 
-    mi = mitsuba()
     scene = renderer.mitsuba_scene("real")
     seen = np.zeros(len(points), bool)
     for camera, pose in zip(cameras, poses):

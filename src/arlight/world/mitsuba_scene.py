@@ -17,7 +17,7 @@ from typing import Literal
 import numpy as np
 import trimesh
 
-from arlight.core.backend import mitsuba
+from arlight.core.backend import mi
 from arlight.core.colour import luminance
 from arlight.core.image_io import read_image
 from arlight.core.mesh import TriangleMesh, load_mesh
@@ -130,7 +130,6 @@ class MitsubaSceneBuilder:
 
     # -- materials ---------------------------------------------------------------------------
     def _reflectance(self, name: str, material: Material) -> dict:
-        mi = mitsuba()
         if material.texture is None:
             return {"type": "rgb", "value": list(material.albedo)}
         if name not in self._textures:
@@ -154,7 +153,6 @@ class MitsubaSceneBuilder:
         return self._meshes[spec]
 
     def _shape(self, shape: Shape) -> dict | object:
-        mi = mitsuba()
         bsdf = self.bsdf(shape.material)
         if shape.kind == "rectangle":
             matrix = rectangle_matrix(shape.center, shape.size, shape.normal, shape.up)
@@ -169,7 +167,6 @@ class MitsubaSceneBuilder:
 
     def _wall_pieces(self, wall: Shape, windows: list[Emitter]) -> list[dict]:
         """The wall rectangle minus its window openings, as Mitsuba rectangles."""
-        mi = mitsuba()
         return [{"type": "rectangle", "to_world": mi.ScalarTransform4f(matrix), "bsdf": self.bsdf(wall.material)}
                 for matrix in wall_piece_matrices(wall, windows)]
 
@@ -199,7 +196,6 @@ class MitsubaSceneBuilder:
 
     def _emitter(self, emitter: Emitter, override: LightOverride) -> dict:
         """A one-sided emitting rectangle (a window's shows its panorama, if it has one)."""
-        mi = mitsuba()
         centre = np.asarray(emitter.center) + np.asarray(override.offset)
         matrix = rectangle_matrix(centre, emitter.size, emitter.normal, emitter.up)
         if emitter.envmap:
@@ -232,7 +228,6 @@ class MitsubaSceneBuilder:
             for emitter in self.scene.emitters:
                 scene[emitter.name] = self._emitter(emitter, overrides.get(emitter.name, LightOverride()))
         if content != "real":
-            mi = mitsuba()
             for obj in self.scene.virtual_objects:
                 placed = self.mesh(obj.mesh).placed(obj.position, obj.scale, obj.rotate_y_deg)
                 scene[obj.name] = placed.to_mitsuba(obj.name, mi.load_dict(self.bsdf(obj.material)))
@@ -240,7 +235,7 @@ class MitsubaSceneBuilder:
 
     def build(self, content: Content = "real", overrides: dict[str, LightOverride] | None = None):
         """A loaded ``mitsuba.Scene``."""
-        return mitsuba().load_dict(self.build_dict(content, overrides))
+        return mi.load_dict(self.build_dict(content, overrides))
 
     def virtual_meshes(self) -> dict[str, TriangleMesh]:
         """The virtual objects as placed world-space meshes, by name."""

@@ -4,7 +4,7 @@ normal, albedo, glossiness) for any arlight camera model (pinhole, fisheye, Scar
 Rays come from arlight's own camera models (so projection conventions are exactly those of
 :mod:`arlight.core.cameras`) and go through the Mitsuba integrator directly. Results are
 deterministic by seed within a process and cached on disk by content
-(:mod:`arlight.world.render_cache`). Across processes the same seed gives another noise
+(:mod:`arlight.core.disk_cache`). Across processes the same seed gives another noise
 realisation: Mitsuba lists a loaded scene's emitters in a different order each time (even
 loading on one thread), so the same random numbers pick other lights.
 """
@@ -17,11 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from arlight.core import device_arrays
-from arlight.core.backend import mitsuba
+from arlight.core import device_arrays, disk_cache
+from arlight.core.backend import dr, mi
 from arlight.core.cameras import Camera, camera_rays, pixel_grid
 from arlight.core.pose import invert, transform_points
-from arlight.world import render_cache
 from arlight.world.mitsuba_scene import Content, LightOverride, MitsubaSceneBuilder, resolve_path
 from arlight.world.scene import Scene
 
@@ -75,14 +74,12 @@ class VirtualSwitch:
     point (no area, never hit) or come back. ``names``: the virtual shapes' ids."""
 
     def __init__(self, scene, names: list[str]) -> None:
-        mi = mitsuba()
         self.params = mi.traverse(scene)
         self.keys = [f"{name}.vertex_positions" for name in names]
         self.positions = {key: type(self.params[key])(self.params[key]) for key in self.keys}  # copies
         self.visible = True
 
     def show(self, visible: bool) -> None:
-        import drjit as dr
 
         if visible == self.visible or not self.keys:
             return
@@ -124,13 +121,13 @@ class RealityRenderer:
             "settings": dataclasses.asdict(settings) if settings else None,
         }
         description["camera"][1].pop("_lookup", None)
-        return render_cache.content_key(description, self._referenced_files())
+        return disk_cache.content_key(description, self._referenced_files())
 
     def render(self, camera: Camera, world_from_camera: np.ndarray, settings: RenderSettings = RenderSettings(),
                content: Content = "real", overrides: dict[str, LightOverride] | None = None) -> Render:
         """Path-traced radiance and the G-buffer of ``content`` seen by ``camera`` at ``world_from_camera``."""
         key = self._key("render", camera, world_from_camera, content, overrides, settings)
-        cached = render_cache.load(key) if self.use_cache else None
+        cached = disk_cache.load(key) if self.use_cache else None
         if cached is not None:
             return Render(cached["radiance"], cached["noise"],
                           GBuffer(**{f.name: cached[f.name] for f in dataclasses.fields(GBuffer)}))
@@ -138,12 +135,12 @@ class RealityRenderer:
                                              world_from_camera, settings)
         gbuffer = self.gbuffer(camera, world_from_camera, content, overrides)
         if self.use_cache:
-            render_cache.store(key, {"radiance": radiance, "noise": noise, **dataclasses.asdict(gbuffer)})
+            disk_cache.store(key, {"radiance": radiance, "noise": noise, **dataclasses.asdict(gbuffer)})
         return Render(radiance, noise, gbuffer)
 
     def _integrator(self, max_depth: int):
         if max_depth not in self._integrators:
-            self._integrators[max_depth] = mitsuba().load_dict({"type": "path", "max_depth": max_depth})
+            self._integrators[max_depth] = mi.load_dict({"type": "path", "max_depth": max_depth})
         return self._integrators[max_depth]
 
     def _radiance(self, scene, states: list, camera: Camera, pose: np.ndarray, settings: RenderSettings) -> list[
@@ -155,9 +152,6 @@ class RealityRenderer:
         Entry ``len(states)`` onwards hold, for each later state k, the mean and standard error
         of the per-sample difference state k - state 0.
         """
-        mi = mitsuba()
-        import drjit as dr
-
         integrator = self._integrator(settings.max_depth)
         pixels = pixel_grid(camera.width, camera.height)
         count = len(pixels)
@@ -217,7 +211,7 @@ class RealityRenderer:
         """The images of :meth:`render_difference` by name (cached on disk where the renderer
         uses the cache)."""
         key = self._key("difference", camera, world_from_camera, "real+virtual", overrides, settings)
-        cached = render_cache.load(key) if self.use_cache else None
+        cached = disk_cache.load(key) if self.use_cache else None
         if cached is None:
             # one scene with the virtual objects hidden, then shown: two loaded scenes list their
             # emitters in different orders, and the same random numbers then pick other lights
@@ -231,15 +225,12 @@ class RealityRenderer:
             cached = {"r": r, "r_noise": r_noise, "rv": rv, "rv_noise": rv_noise, "delta": delta,
                       "delta_noise": delta_noise}
             if self.use_cache:
-                render_cache.store(key, cached)
+                disk_cache.store(key, cached)
         return cached
 
     def gbuffer(self, camera: Camera, world_from_camera: np.ndarray, content: Content = "real",
                 overrides: dict[str, LightOverride] | None = None) -> GBuffer:
         """Primary hits at pixel centres: position, shading normal, albedo, z-depth, glossiness."""
-        mi = mitsuba()
-        import drjit as dr
-
         scene = self.mitsuba_scene(content, overrides)
         origins, directions, valid = camera_rays(camera, world_from_camera, pixel_grid(camera.width, camera.height))
         si = scene.ray_intersect(device_arrays.rays(origins, directions), mi.RayFlags.All, coherent=True)

@@ -1,0 +1,98 @@
+"""Shading the virtual object (thesis section 7.4.3): the rendering equation at each of the
+object's pixels by BRDF importance sampling, every sample a cone (solid angle 1 / (N pdf)) into
+the environment. With self-shadows, each cone also marches the object's own volume; what it
+blocks is dark (``visibility``) or, with a secondary bounce (``bounce``), lit by one diffuse
+bounce of the environment off the object where the cone met it.
+
+Beyond the thesis, the bright lights :mod:`arlight.nei.lights.sampled_lights` takes out of the cloud can
+be sampled apart here too (:class:`SampledLights`): the cones then read the environment without
+them, and shadow rays to lights drawn by power, through the object's own volume and past the real
+surfaces, add the rest, as the differential background does. VCT's wide cones had blurred the
+lights into the ceiling and walls around them: its Bunny came out 0.73 to 0.82 as bright as the
+truth's on the office, DIT's 0.77 to 0.85.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+from arlight.core import device_arrays
+from arlight.core.backend import dr, mi
+from arlight.core.sampling import stratified_uniforms
+from arlight.nei.environment.query import EnvironmentQuery, cone_solid_angle
+from arlight.nei.lights.sampled_lights import SampledLights
+from arlight.nei.object.bounce import diffuse_bounce
+from arlight.nei.object.virtual_object import PrimaryHits, VirtualObject
+
+SelfShadow = Literal["none", "visibility", "bounce"]
+
+
+def shade_object(obj: VirtualObject, hits: PrimaryHits, environment: EnvironmentQuery, samples: int,
+                 self_shadow: SelfShadow = "visibility", seed: int = 0,
+                 lights: SampledLights | None = None, light_samples: int = 0) -> np.ndarray:
+    """Outgoing radiance ``(M, 3)`` towards the camera of the M object pixels in ``hits``, from
+    ``samples`` BRDF samples each; with ``lights``, the cones read ``lights.unlit`` and the lights
+    come by shadow rays, max(``light_samples``, ``samples``) a pixel (:func:`light_reflected`; 4
+    of them a pixel left the office's Bunny at 23.1 % error, 16 at 18.1 %, in the same time); a
+    secondary bounce still sees the whole ``environment``. The BRDF is sampled (stratified per
+    pixel, :func:`~arlight.core.sampling.stratified_uniforms`) and evaluated on the host, in each
+    pixel's local frame (Mitsuba's ``Frame3f`` about its normal, on the device)."""
+    count = len(hits.position)
+    if count == 0:
+        return np.zeros((0, 3))
+
+    rng = np.random.default_rng(seed)
+    pixels = _ObjectPixels(hits, samples, obj.volume.voxel)
+    reflectance = obj.material.brdf()
+    wi, pdf = reflectance.sample(stratified_uniforms(count, samples, rng), pixels.wo)
+    usable = (pdf > 0) & (wi[:, 2] > 0)
+    weight = np.where(usable[:, None], reflectance.eval(wi, pixels.wo) * wi[:, 2:3] / np.where(usable, pdf, 1.0)[:, None],
+                      0.0)
+    w = dr.normalize(pixels.frame.to_world(device_arrays.vectors(wi)))
+    cone = cone_solid_angle(device_arrays.floats(np.where(usable, pdf, 1.0)), samples)
+    incoming = (environment if lights is None else lights.unlit).query(pixels.origins, w, cone).radiance
+    if self_shadow != "none":
+        blocked = obj.volume.march(pixels.origins, w, cone, start=obj.volume.voxel)
+        incoming = incoming * blocked.transmittance
+        if self_shadow == "bounce":
+            incoming = incoming + (1.0 - blocked.transmittance) * diffuse_bounce(blocked, environment, obj.volume.voxel, seed + 1)
+    radiance = device_arrays.block_means(incoming * device_arrays.vectors(weight), samples)
+    if lights is not None and lights.lights.count:
+        light_pixels = pixels if light_samples <= samples else _ObjectPixels(hits, light_samples, obj.volume.voxel)
+        radiance = radiance + light_reflected(obj, light_pixels, lights, self_shadow != "none", seed + 2)
+    return radiance
+
+
+class _ObjectPixels:
+    """The M object pixels of ``hits``, each repeated for its ``samples`` lanes (M samples lanes
+    in all, a pixel's lanes consecutive): ``normal`` (mi.Vector3f), ``frame`` (mi.Frame3f about
+    it), ``origins`` (mi.Point3f, ``offset`` metres off the surface) and ``wo``, the direction
+    to the camera in the frame ((M samples, 3) float64, at least 1e-4 above the surface)."""
+
+    def __init__(self, hits: PrimaryHits, samples: int, offset: float) -> None:
+        self.samples = samples
+        normal = device_arrays.vectors(hits.normal)
+        wo = device_arrays.host(mi.Frame3f(normal).to_local(device_arrays.vectors(hits.to_camera)))
+        wo[:, 2] = np.maximum(wo[:, 2], 1e-4)
+        self.wo = np.repeat(wo, samples, axis=0)
+        pixel = dr.arange(mi.UInt32, len(hits.position) * samples) // samples
+        self.normal = device_arrays.take(normal, pixel)
+        self.frame = mi.Frame3f(self.normal)
+        self.origins = device_arrays.take(device_arrays.points(hits.position), pixel) + self.normal * offset
+
+
+def light_reflected(obj: VirtualObject, pixels: _ObjectPixels, lights: SampledLights, self_shadow: bool,
+                    seed: int) -> np.ndarray:
+    """What the lights sampled apart add to the outgoing radiance ``(M, 3)`` of the M object
+    ``pixels``: per pixel, the mean over its lanes of one light each drawn by power of
+    BRDF x cos x radiance x area / probability x cos' / d^2, where the ray to the light leaves the
+    object (with ``self_shadow``; its transmittance through the volume) and no real surface hides
+    the light."""
+    voxel = obj.volume.voxel
+    w, received = lights.arriving(pixels.origins, pixels.normal, seed, obj.volume if self_shadow else None, voxel)
+    wi = device_arrays.host(pixels.frame.to_local(w))
+    brdf = np.where((wi[:, 2] > 0)[:, None],
+                    obj.material.brdf().eval(np.where(wi[:, 2:3] > 0, wi, [0.0, 0.0, 1.0]), pixels.wo), 0.0)
+    return (device_arrays.host(received) * brdf).reshape(-1, pixels.samples, 3).mean(axis=1)
