@@ -1,8 +1,7 @@
 """Walker's alias method: draw one of K outcomes in proportion to their weights in constant time,
 two gathers a draw on the device (Vose's construction of the table, as in PBRT v4's
 ``AliasTable``). A binary search over the cumulative weights (``mi.DiscreteDistribution``) takes
-log2 K dependent gathers: on the office's 23k lights, 905k draws took 5.2 ms that way and 0.5 ms
-from the table (2-core Xeon, LLVM)."""
+log2 K dependent gathers instead."""
 
 from __future__ import annotations
 

@@ -31,8 +31,8 @@ def linear_to_srgb(values: np.ndarray) -> np.ndarray:
 
 def gamma_to_linear(values: np.ndarray, gamma: float = 2.2) -> np.ndarray:
     """Pure power-law decoding ``v ** gamma`` (negative inputs clamp to 0), float32. NumPy's
-    float32 power: colour-science's ``gamma_function`` works in float64 and took 8x as long
-    (7.6 against 0.95 ms for a 320 x 180 image; a few of these run every frame)."""
+    float32 power: colour-science's ``gamma_function`` works in float64 and is several times
+    slower, and a few of these run every frame."""
     return np.power(np.maximum(np.asarray(values, np.float32), np.float32(0.0)), np.float32(gamma))
 
 

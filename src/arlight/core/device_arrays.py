@@ -2,7 +2,7 @@
 
 A Dr.Jit kernel reading memory that is not 64-byte aligned is compiled with unaligned loads,
 which makes it a different kernel: a frame's kernels came out in many variants, each compiled
-anew (a Dr.Jit "cache miss" of 50 to 600 ms). Dr.Jit maps NumPy's memory (16-byte aligned)
+anew (a Dr.Jit "cache miss"). Dr.Jit maps NumPy's memory (16-byte aligned)
 where it can, so arrays sent to the device are copied into memory Dr.Jit allocated; and
 3-vectors come back component by component (see :func:`host`)."""
 

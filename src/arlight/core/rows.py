@@ -1,15 +1,7 @@
-"""Selecting and assigning rows of (N, C) arrays, 3 to 12x faster than NumPy's advanced indexing.
+"""Selecting and assigning rows of (N, C) arrays faster than NumPy's advanced indexing.
 
 NumPy indexes a 2-D array by a 1-D index through its generic subspace loop, element by element
-of each short row. On a (57600, 3) float64 image (a 320x180 G-buffer), for 95 % of the rows
-(NumPy 2.4, 2-core Xeon @ 2.0 GHz):
-
-| operation | ``a[index]`` | here |
-|---|---|---|
-| gather by integer index | 2.5 ms | 0.5 ms (``np.take``) |
-| gather by boolean mask | 3.3 ms | 0.25 ms |
-| assign by integer index | 2.2 ms | 0.76 ms |
-| assign by boolean mask | 3.2 ms | 0.26 ms |
+of each short row, several times slower than its 1-D path for G-buffer-sized images.
 
 The row functions see a C-contiguous array as a 1-D array of opaque C-element items, which
 NumPy's fast 1-D path moves whole. One-dimensional and non-contiguous arrays fall back to

@@ -54,7 +54,7 @@ def octahedral_decode(codes: np.ndarray) -> np.ndarray:
     """Inverse of :func:`octahedral_encode`: (N, 2) int16 -> (N, 3) float32 unit vectors.
 
     Clients decode every message, and for a few dozen VALs NumPy's per-call overhead is the cost,
-    so the work runs on one contiguous (3, N) buffer (ops on strided views cost 3x more)."""
+    so the work runs on one contiguous (3, N) buffer (ops on strided views cost more)."""
     v = np.empty((3, len(codes)), np.float64)
     xy = v[:2]
     np.multiply(codes.T, 1.0 / 32767.0, out=xy)

@@ -4,8 +4,8 @@ Our images are in the capture's reference space (frame 0's linearised colours); 
 device made them from radiance with frame 0's gains (exposure times white balance), so
 dividing by those gains brings them into the truth's radiance units.
 
-The path-traced truth of a difference image stays noisy (on the office at 256 spp its standard
-error is about as large as the difference itself), so difference images are compared after the
+The path-traced truth of a difference image stays noisy (at a few hundred spp its standard
+error can be about as large as the difference itself), so difference images are compared after the
 same Gaussian blur as :meth:`AugmentationTruth.changed_region` uses, which keeps a shadow's
 shape and removes most of that noise, and a second figure also takes the truth's remaining
 variance out of the squared error (``*_noise_corrected``).

@@ -96,13 +96,10 @@ def mitsuba_equal_time(renderer: RealityRenderer, camera, poses: dict, truths: d
                        samples: int = MITSUBA_SEED_SAMPLES) -> list[dict]:
     """Mitsuba's differential rendering (:meth:`RealityRenderer.difference`, no G-buffers) at
     increasing spp: wall time (median over the frames and seeds, after one untimed render at
-    each spp: the first render of a new sample count compiles another kernel, 0.7 s on 2 cores,
-    which had made the two-frame median of 1 spp 515 ms instead of 200) and the difference
-    image's errors, as for our entries: means over the frames and seeds, at least ``repeats``
-    and at least ``samples`` / spp of them. Few samples leave a heavy-tailed error: at 1 spp
-    one seed's mean over frames 52 and 56 has a standard deviation of 0.08 (experiment script,
-    16 seeds), so three seeds gave 53.7 to 59.3 % from run to run, where 16 gave 54.7 to 56.7 %.
-    The seeds alone do not fix the figure: Mitsuba's loader gives the scene's shapes in another
+    each spp: the first render of a new sample count compiles another kernel) and the
+    difference image's errors, as for our entries: means over the frames and seeds, at least
+    ``repeats`` and at least ``samples`` / spp of them. Few samples leave a heavy-tailed error,
+    so few seeds would move the figure from run to run. The seeds alone do not fix the figure: Mitsuba's loader gives the scene's shapes in another
     order from run to run (see tests/test_nei_clipped_lights.py), even with ``parallel=False``."""
     first = next(iter(truths))
     curve = []

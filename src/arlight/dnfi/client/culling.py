@@ -105,7 +105,7 @@ def _padded(image: np.ndarray, tile: int, rows: int, columns: int, fill, dtype) 
 def _tile_reduce(image: np.ndarray, rows: int, columns: int, reduce) -> np.ndarray:
     """``reduce`` (np.min, np.max, np.sum, ...) over each tile of an image padded to whole tiles
     (rows T, columns T): (rows, columns). First over each tile column's T lines, then over its T
-    pixels, each a fast axis for NumPy (the tiles' pixels gathered contiguous took 1.6x as long)."""
+    pixels, each a fast axis for NumPy (faster than gathering the tiles' pixels contiguous)."""
     tile = image.shape[0] // rows
     lines = reduce(image.reshape(rows, tile, columns * tile), axis=1)
     return reduce(lines.reshape(rows, columns, tile), axis=2)
@@ -143,7 +143,7 @@ def tile_corners_world(grid: TileGrid, camera: PinholeCamera, world_from_camera:
     near = np.where(np.isfinite(grid.z_min), grid.z_min, 0.0).ravel()
     far = np.where(np.isfinite(grid.z_max), grid.z_max, 0.0).ravel()
     local = np.concatenate([rays * near[:, None, None], rays * far[:, None, None]], axis=1)
-    # one (8 T, 3) product: NumPy's stacked (T, 8, 3) matmul took 5x as long
+    # one (8 T, 3) product: faster than NumPy's stacked (T, 8, 3) matmul
     world = local.reshape(-1, 3) @ world_from_camera[:3, :3].T + world_from_camera[:3, 3]
     return world.reshape(local.shape)
 
@@ -251,8 +251,7 @@ FRUSTUM_FACES = np.array([(0, 1, 3), (4, 6, 7), (0, 2, 6), (1, 5, 7), (0, 4, 5),
 def frustum_planes(corners: np.ndarray) -> np.ndarray:
     """Light frusta given by their corners (M, 8, 3) (near face first, see
     :attr:`LightFrustum.corners`) as 6 inward half-spaces n.x + d >= 0 each: (M, 6, 4), all at
-    once (NumPy's cross product of two 3-vectors costs 90 us a call: a loop over the faces of
-    32 frusta took 30 ms a frame)."""
+    once (NumPy's cross product has a large fixed cost a call, too much for a loop over faces)."""
     a, b, d = (corners[:, FRUSTUM_FACES[:, k]] for k in range(3))  # (M, 6, 3)
     normal = np.cross(b - a, d - a)
     normal /= np.linalg.norm(normal, axis=2, keepdims=True)

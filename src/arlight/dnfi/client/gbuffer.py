@@ -107,9 +107,9 @@ def client_gbuffer(world_from_camera: np.ndarray, camera_directions, shape: tupl
     directions = mi.Vector3f(*[sum(rotation[r][c] * camera_directions[c] for c in range(3)) for r in range(3)])
     origin = mi.Point3f(*[dr.opaque(mi.Float, float(v)) for v in world_from_camera[:3, 3]])
     rays = mi.Ray3f(origin if start is None else origin + directions * device_arrays.floats(start), directions)
-    hit = scene.ray_intersect_preliminary(rays, coherent=True)  # camera rays: Embree's packet traversal, 3-4x faster
+    hit = scene.ray_intersect_preliminary(rays, coherent=True)  # camera rays: Embree's packet traversal
     # what the G-buffer reads (position, shading normal, the textures' uv), not the derivatives
-    # RayFlags.All adds: the same images, 62 -> 53-59 ms at 960x540 (2-core Xeon, LLVM)
+    # RayFlags.All adds: the same images, for more work
     si = hit.compute_surface_interaction(rays, mi.RayFlags.Minimal | mi.RayFlags.UV | mi.RayFlags.ShadingFrame)
     found = si.is_valid()
     depth = dr.select(found, dr.dot(si.p - origin, mi.Vector3f(*[row[2] for row in rotation])), np.inf)

@@ -128,15 +128,15 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
     if model.count == 0 or lists.entries == 0:
         return ShadedFrame(np.where(gbuffer.virtual[..., None], gbuffer.indirect, background), 0, 0)
     depth = device_arrays.floats(gbuffer.depth.ravel())  # from the host: a layer's depth may be cut there
-    # the image as one flat (H W 3) array: sent up and read back in one piece (as three
-    # components, each way cost 1.5 ms at 960x540, the transposes included)
+    # the image as one flat (H W 3) array: sent up and read back in one piece (three
+    # components and their transposes cost more each way)
     image = device_arrays.floats(background.ravel())
     listed = np.diff(lists.offsets).reshape(grid.rows, grid.columns)  # the lights each tile's list holds
-    # per tile, then spread to the pixels: indexing the (H W,) tile of each pixel cost 10 ms a frame
+    # per tile, then spread to the pixels (cheaper than indexing the (H W,) tile of each pixel)
     lit = grid.spread(listed > 0, (h, w)) & np.isfinite(gbuffer.depth)
     # the early-out kernel's frustum test holds the lists' depth-range test (a real pixel in the
     # light's frustum is in its range, a virtual one in every frustum); its two gathers a pair
-    # cost more than they saved (70 against 62 ms at 960x540, 2-core Xeon)
+    # cost more than they saved
     lights = _LightConstants.upload(model, maps, lists, ranges=not early_out)
     glossy = materials is not None and any(m.kind != "lambert" for m in materials)
     material_data = device_arrays.floats(material_table(materials).ravel()) if glossy else None
@@ -144,7 +144,7 @@ def shade(gbuffer: ClientGBuffer, background: np.ndarray, model: LightModel, map
     tests = evaluated = 0
     # every virtual pixel (its PRT light, and the VALs its tile lists), the real ones with a list
     for virtual_pixels, chosen in ((True, gbuffer.virtual), (False, lit & ~gbuffer.virtual)):
-        # chosen on the host: on the device, gathering each pixel's list length took 5 ms at 960x540
+        # chosen on the host: cheaper than gathering each pixel's list length on the device
         lanes = np.flatnonzero(chosen)
         if len(lanes) == 0:
             continue

@@ -127,8 +127,8 @@ def render_depths(frusta: list[LightFrustum], scene, resolution: int, clamp_near
 
     One Dr.Jit kernel makes the rays (lane -> frustum and texel, the frustum's pose and aperture
     gathered from a small table), casts them and turns the hits into depths; only the depths
-    come back. Making the 262k rays of a slice on the host and converting the hits there took
-    most of a slice's time (one slice of each kind: 44 -> 12 ms, 2-core Xeon, LLVM)."""
+    come back (making a slice's rays on the host and converting the hits there had cost most of
+    its time)."""
     texels = resolution * resolution
     table = device_arrays.floats(np.array([[*f.world_from_light[:3, :3].ravel(), *f.world_from_light[:3, 3],
                                             f.tan_half, f.near] for f in frusta], np.float32).ravel())

@@ -37,7 +37,7 @@ def pair_weights(hs_distance: np.ndarray, beta: float) -> np.ndarray:
 
 def approximation(u: np.ndarray, r: np.ndarray, weights: np.ndarray) -> np.ndarray:
     """A_t: per-channel ratio of weighted reference and input sums, as a 3x3 diagonal matrix."""
-    numerator, denominator = weights @ r, weights @ u  # matrix products: 30x faster than summing the axis
+    numerator, denominator = weights @ r, weights @ u  # matrix products: much faster than summing the axis
     scale = np.where(denominator > 0, numerator / np.where(denominator > 0, denominator, 1.0), 1.0)
     return np.diag(scale)
 

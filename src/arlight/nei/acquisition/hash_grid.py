@@ -88,7 +88,7 @@ class HashGrid:
         colours the camera saturated (see the module docstring); returns how many were stored."""
         slots = self.slots(positions)
         clipped = np.zeros(len(slots), bool) if clipped is None else np.asarray(clipped, bool)
-        hit, times = np.unique(slots, return_counts=True)  # np.add.at took 6x as long
+        hit, times = np.unique(slots, return_counts=True)  # faster than np.add.at
         self.collisions[hit] += times.astype(self.collisions.dtype)
         occupied, stored_clipped = self._occupied[slots], self._clipped[slots]
         accept = ~occupied | stored_clipped | (self._rng.uniform(size=len(slots)) * self.collisions[slots] < 1.0)
@@ -120,9 +120,9 @@ class HashGrid:
 
         spatially_ordered: sorted by the ORDER_CELL cell they lie in, so that neighbouring lanes
         are neighbours in space. Splatting then scatters neighbouring lanes to neighbouring
-        pixels: on the office's 720k samples into a 320x180 G-buffer, 72 ms in slot order
-        (random: the hash scatters the samples), 21 ms ordered (2-core Xeon, LLVM). The sort
-        (about 50 ms there) pays where the grid stays the same over frames, as in augmentation.
+        pixels, several times faster than in slot order (random: the hash scatters the
+        samples). The sort costs about two splats, so it pays where the grid stays the same over
+        frames, as in augmentation.
         """
         if spatially_ordered not in self._samples:
             index = self.occupied_indices()
@@ -143,8 +143,8 @@ class HashGrid:
 
     def _occupied_slots(self) -> tuple[np.ndarray, object]:
         """The slots holding a sample, (S,) int64 on the host and mi.UInt32 on the device, in
-        increasing order (cached between changes). From the host's occupancy: ``dr.compress`` of
-        a device mask of the 4M slots took 7 to 11 ms a frame, this about 4."""
+        increasing order (cached between changes). From the host's occupancy, which is faster than
+        ``dr.compress`` of a device mask of every slot."""
         if self._index is None:
             slots = np.flatnonzero(self._occupied)
             self._index = (slots, device_arrays.uints(slots))

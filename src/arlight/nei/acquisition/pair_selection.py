@@ -12,12 +12,11 @@ Hue is circular: distances wrap it (the thesis uses the plain Euclidean distance
 Unlike the thesis, the coarse filter and the weights of eq. 7.1 compare the reference with the
 input *after* C_{t-1}, not with the raw input: a white-balance change shifts the raw hues of
 some colours more than others, and weighting pairs by that shift biased the estimate per
-channel; the bias then compounded through the reference (on the simulated office the median
-error fell from 6.4 % to 2.9 % with this change). And the fine filter first scales the predicted
+channel; the bias then compounded through the reference. And the fine filter first scales the predicted
 values by the median ratio of reference to predicted value among the pairs the coarse filter
 left: compared after C_{t-1} alone, a frame whose exposure rose by a third more than the
 threshold only kept pairs whose noise happened to cancel the change, the estimate stayed near
-C_{t-1}, and over a scan of the whole room (exposure changing by up to 6x) it drifted by 3x.
+C_{t-1}, and over a scan of the whole room (exposure changing severalfold) it drifted far.
 """
 
 from __future__ import annotations
@@ -145,7 +144,7 @@ def select_pairs(input_ldr: np.ndarray, reference: np.ndarray, has_reference: np
         exposure = float(np.median(np.compress(left.ravel(), ratio.ravel())))
         hsv_predicted[..., 2] *= exposure
     reject(hsv_distance(hsv_predicted, hsv_r) > settings.hsv, Pair.HSV)
-    accepted = (outcome == Pair.ACCEPTED).ravel()  # np.compress: 5x faster than a boolean index
+    accepted = (outcome == Pair.ACCEPTED).ravel()  # np.compress: faster than a boolean index
 
     def kept(image: np.ndarray) -> np.ndarray:
         return np.compress(accepted, image.reshape(len(accepted), -1), axis=0).reshape(-1, *image.shape[2:])

@@ -26,7 +26,7 @@ from arlight.nei.acquisition.hash_grid import HashGrid
 from arlight.nei.acquisition.normals import NormalSettings, bin_samples, fit_normals
 from arlight.nei.acquisition.splatting import SplatBuffer, splat
 
-SPARSE_NORMALS = NormalSettings(radius=12.0, k=64)  # 2.3 degrees on the simulated office, 10 gave 2.9
+SPARSE_NORMALS = NormalSettings(radius=12.0, k=64)  # sparse depth: wider disks, more neighbours
 DENSE_NORMALS = NormalSettings(radius=4.5, k=64)
 
 
@@ -60,11 +60,8 @@ def selection_input(ldr: np.ndarray, linear: np.ndarray, size: tuple[int, int], 
     The reference is low-pass: the samples' colours are 3x3 averages and each G-buffer pixel
     averages the samples splatted into it. Against the sharp input, every textured pair then
     carries a blur error, and the selection's filters and weights turn those errors into a bias
-    that each frame hands on to the samples it adds. On the simulated office, blurring by 5
-    pixels took the orbit's median error from 1.5 to 0.5 % and its drift from 6.2 to 2.4 %, and
-    the room scan's from 7.0 and 6.6 % to 1.1 and 0.1 %; with the true reference image instead of
-    the splatted one, a sharp input against a 5x5-blurred reference is 0.7 % off, blurring both
-    alike 0.02 %."""
+    that each frame hands on to the samples it adds. Blurring the input alike removes that bias
+    (docs/design-notes.md)."""
     if blur <= 1:
         return linear_to_gamma(cv2.resize(linear, size, interpolation=cv2.INTER_AREA), gamma)
     blurred = cv2.resize(cv2.blur(linear, (blur, blur)), size, interpolation=cv2.INTER_AREA)

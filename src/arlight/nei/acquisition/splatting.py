@@ -44,7 +44,7 @@ class SplatBuffer:
         stacked = np.concatenate([self.depth[..., None], self.normal, self.radiance], axis=2)
         values, _ = push_pull(stacked, self.coverage.astype(np.float32))
         normal = np.ascontiguousarray(values[..., 1:4])
-        normal /= np.maximum(np.sqrt(np.einsum("...i,...i->...", normal, normal)), 1e-6)[..., None]  # 2x norm()'s speed
+        normal /= np.maximum(np.sqrt(np.einsum("...i,...i->...", normal, normal)), 1e-6)[..., None]  # faster than norm()
         size = 2 * footprint + 1
         near = cv2.dilate(self.coverage.astype(np.uint8), np.ones((size, size), np.uint8)) > 0
         return SplatBuffer(values[..., 0], normal, values[..., 4:7], near)
@@ -63,7 +63,7 @@ class SplatBuffer:
             measured = measured_depth.ravel().astype(np.float64)
             depth = np.where(measured > 0, measured, depth)
         positions = world_from_camera[:3, 3] + rays * (depth / camera_rays[:, 2])[:, None]
-        towards_eye = rays * (-1.0 / np.sqrt(np.einsum("ij,ij->i", rays, rays)))[:, None]  # 3x norm()'s speed
+        towards_eye = rays * (-1.0 / np.sqrt(np.einsum("ij,ij->i", rays, rays)))[:, None]  # faster than norm()
         normals = self.normal.reshape(-1, 3).astype(np.float64)
         normals *= np.where(np.einsum("ij,ij->i", normals, rays) > 0, -1.0, 1.0)[:, None]
         return positions, normals, towards_eye
@@ -76,7 +76,7 @@ FOOTPRINT_DEPTH = 2.0  # cells: a footprint hides only samples this far behind i
 def splat(camera: PinholeCamera, world_from_camera: np.ndarray, samples: GridSamples,
           depth_tolerance: float = 0.02, footprints: bool = False) -> SplatBuffer:
     """Splat a grid's ``samples`` into ``camera`` at ``world_from_camera`` (spatially ordered
-    samples splat about 3x faster: see :meth:`~arlight.nei.acquisition.hash_grid.HashGrid.samples`).
+    samples splat faster: see :meth:`~arlight.nei.acquisition.hash_grid.HashGrid.samples`).
 
     depth_tolerance: relative depth band behind the nearest sample whose samples are averaged;
     footprints: each sample's depth also covers the pixels of its grid cell (a square of
@@ -102,7 +102,7 @@ def splat(camera: PinholeCamera, world_from_camera: np.ndarray, samples: GridSam
     coverage = count > 0
     safe = np.maximum(count, 1.0)[..., None]
     normal = sums[..., 1:4]  # the mean's direction: the count cancels
-    length = np.sqrt(np.einsum("...i,...i->...", normal, normal))  # 2x norm()'s speed
+    length = np.sqrt(np.einsum("...i,...i->...", normal, normal))  # faster than norm()
     return SplatBuffer(np.where(coverage, nearest, 0.0).astype(np.float32),
                        (normal / np.maximum(length, 1e-6 * safe[..., 0])[..., None]).astype(np.float32),
                        (sums[..., 4:7] / safe).astype(np.float32), coverage)

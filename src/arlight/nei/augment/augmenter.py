@@ -197,8 +197,7 @@ class Augmenter:
         """Augment one frame; its steps are timed into :attr:`timer`, once per frame each. Each
         frame draws its own random streams; ``seed`` picks another set of them. The colour
         compensation carries over: C_t is estimated against C_{t-1}, so the same frame and seed
-        after other frames can give another picture (rendering frame 52 of the office twice moved
-        C by up to 0.01)."""
+        after other frames can give a slightly different picture."""
         frame_timer = self.pipeline.timer = StepTimer()
         try:
             return self._render(frame, seed, frame_timer)

@@ -15,8 +15,7 @@ body; Delta L(x, w) = (1 - alpha)(L_v - L_r), alpha the transmittance through th
 Voxel cone tracing composites semi-transparent layers instead of meeting one surface: there the
 object is one more layer where the axis first touches it, Delta L(x, w) = (1 - alpha) T (L_v -
 L_behind), T the transmittance of the layers in front of it and L_behind the radiance of those
-behind (on the office this took VCT's error from 79.8 to 72.9 % with the horizon clamp of
-:func:`~arlight.nei.environment.surface_sampling.surface_cone`).
+behind (with the horizon clamp of :func:`~arlight.nei.environment.surface_sampling.surface_cone`).
 """
 
 from __future__ import annotations
@@ -60,7 +59,7 @@ class DifferentialPlan:
         :func:`arlight.nei.augment.glossy_reflection.mirror_lobe`); those below the surface are dropped.
 
         One lane per point loops over its candidates and stores the hits it keeps: a lane per
-        candidate (P N lanes, 900k on the office) gathered its point's position and normal and
+        candidate (P N lanes) gathered its point's position and normal and
         sent every box test to the host to choose from."""
         count = len(positions)
         if count == 0:
@@ -113,7 +112,7 @@ class DifferentialPlan:
         w, cone = device_arrays.take(self.directions, index), device_arrays.take(self.solid_angle, index)
         n = device_arrays.take(self.normals, owner_lanes)
         # the object blocks the cone's axis as a ray: the widest cones' "largest occupancy along
-        # the way" is exact only for convex objects and left the Bunny's shadow 25 % too weak
+        # the way" is exact only for convex objects and leaves a concave object's shadow too weak
         ray = dr.zeros(mi.Float, dr.width(w))
         if environment.composites:
             # the object is one more layer where the axis first touches it: seen through the
@@ -128,7 +127,7 @@ class DifferentialPlan:
             visible, behind = 1.0, real.radiance
         through = coat_transmission(device_arrays.take(coat_weights(coat, count), owner_lanes), dr.dot(n, w))
         share = through * (1.0 - hit.transmittance) * visible  # of the cone the object takes
-        # only the lanes that meet the object change anything (a third of them on the office):
+        # only the lanes that meet the object change anything (usually a minority):
         # the object's bounce, two environment lookups and a march each, runs on those alone
         dr.eval(share, behind, hit.transmittance, hit.distance, hit.position, hit.normal, hit.albedo)
         meets = np.flatnonzero(np.asarray(hit.transmittance) < 1.0)

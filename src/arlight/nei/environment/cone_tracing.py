@@ -20,7 +20,7 @@ from arlight.nei.environment.scene_volume import SceneVolume
 
 # A surface fills one voxel of the finest level: read trilinearly, its opacity rises and falls
 # over two voxels and reaches 1 only at the voxel's centre, so a cone crossing a one-voxel wall
-# let 13 to 24 % through (tests/test_nei_rendering.py: test_cone_layers_split_at_a_distance).
+# let some light through (tests/test_nei_rendering.py: test_cone_layers_split_at_a_distance).
 # Half-voxel steps always land a read of at least 3/4 on the crossing; times 1.5 it is opaque.
 SURFACE_BOOST = 1.5
 
@@ -30,18 +30,14 @@ class VoxelConeTracer:
     opaque: accumulated opacity at which a cone stops.
 
     Trilinear lookups, because the nearest voxel of a level put every cone from a surface on the
-    same lattice of samples: the office's difference-image error jumped with the start (``med``,
-    from the capture / from the true radiance: 57.6 / 51.7 % at 2 voxels, 55.4 / 47.9 % at 3,
-    62.9 / 52.7 % at 4, 54.0 / 47.3 % at 6; a start dithered per cone gave 54.6 / 49.3 %).
-    Trilinear, with the boost: 53.8 / 45.8 %, whatever the start or dither, the object's error
-    52.0 / 35.2 -> 49.7 / 29.5 %, ``vct/high`` 51.5 -> 49.9 %; the frame 136 -> 205 ms (2-core
-    Xeon, LLVM)."""
+    same lattice of samples, and the error then jumped with the start offset; trilinear with
+    :data:`SURFACE_BOOST` does not depend on it (docs/design-notes.md)."""
 
     name = "vct"
     # a cone reads voxels as wide as itself, trilinearly, so a surface shows up to about one
     # diameter off its plane: a cone from a surface opening up to its full elevation grazes the
-    # surface's own voxels all the way (on the office, 41 % of the cones from the table towards the
-    # Bunny stopped in the table within 11 cm). At half its elevation it clears them.
+    # surface's own voxels all the way and stops in the surface it left. At half its elevation it
+    # clears them.
     horizon = 0.5
     composites = True
 
@@ -60,14 +56,9 @@ class VoxelConeTracer:
 
         These cones start ``lift_voxels`` voxels above the surface along its normal, so that what
         lies behind the split is what an object there hides, not the surface the cone starts from
-        (a plane cannot see itself). Without the lift, the office's cones from the table towards
-        the Bunny composited so much of the table that only 0.26 of them on average was left in
-        front of the Bunny, and the dark table stood for what it hid: VCT's shadow came out 0.68
-        as strong as DIT's, the difference image's error 53.8 % from the capture (two seeds;
-        56.8 % against the office with Lambertian surfaces only). With 1.5 voxels: 49.8 % (50.3
-        %); from the true radiance 32.3 -> 31.3 % against the Lambertian office, but 45.8 -> 49.8
-        % against the glossy one, whose Bunny reflected in the table top the weak shadow had
-        offset."""
+        (a plane cannot see itself). Without the lift, cones from a table towards an object on it
+        composite so much of the table that the dark table stands for what the object hides, and
+        the shadow comes out too weak."""
 
         lifted = origins + normals * (self.lift_voxels * float(self.volume.voxel))
         _, transmittance, behind = self._march(lifted, directions, solid_angle, dr.norm(at - lifted))

@@ -9,12 +9,12 @@ level; a cone's radiance is then read at the level of its footprint seen from th
 never coarser than its own solid angle (EM's level): the blur of coarse levels is a bias of the
 differential estimator (it averages a bright source behind the object with its surroundings),
 and a cone from a point farther from its hit than the centre would otherwise read coarser than
-EM does. Capped, `dit/med` went from 52.1 to 50.8 % on the office (EM 51.6 %).
+EM does.
 Rays whose search finds no crossing fall back to the environment-map lookup of their direction.
 A ray from a point the centre does not see starts behind the stored surface, where the search
 cannot tell what lies between it and the centre: as in EM, its query reports a real surface at
-the origin (distance 0), so that it cannot see the object (before, it found no crossing and
-reported nothing in the way: a haze of false shadows over surfaces hidden from the object).
+the origin (distance 0), so that it cannot see the object (reporting nothing in the way would
+lay a haze of false shadows over surfaces hidden from the object).
 """
 
 from __future__ import annotations

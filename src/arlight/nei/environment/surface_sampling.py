@@ -23,9 +23,9 @@ def surface_cone(normals, rng, samples: int, horizon: float | None = None):
     With ``horizon`` (an environment's
     :attr:`~arlight.nei.environment.query.EnvironmentQuery.horizon`), a cone's half-angle is at
     most that fraction of its axis's elevation above the tangent plane, so that it never reads the
-    surface it starts from. Only VCT needs it: clamping EM's and DIT's cones at the horizon
-    sharpened their lookups of bright windows near it and raised the office's difference-image
-    error from the true radiance from 42 to 49 % (from the capture it fell by one point)."""
+    surface it starts from. Only VCT needs it: EM's and DIT's lookups do not read the surface
+    they start from, and clamping their cones only sharpens their lookups of bright sources
+    near the horizon."""
     directions, pdf = cosine_directions(normals, rng)
     solid_angle = cone_solid_angle(pdf, samples)
     if horizon is not None:

@@ -105,9 +105,8 @@ class VoxelPyramid:
 
         Only packets of lanes that are active (and, for the coarser level, between two levels)
         read memory: a masked gather costs as much as a full one on a CPU, and rays, which stay
-        on level 0, paid for a second level they weighted by zero. With each level's layout read
-        once per lookup, the object's march for the office's 25k rays went from 70 to 35 ms
-        (2-core Xeon, LLVM)."""
+        on level 0, paid for a second level they weighted by zero. Each level's layout is read
+        once per lookup."""
         channels = list(range(self.channels) if channels is None else channels)
         level = dr.clip(level, 0.0, float(self.level_count - 1))
         low = mi.UInt32(dr.floor(level))

@@ -1,8 +1,8 @@
 """Clipped light sources brightened to what the room's shading says they emit (beyond the thesis).
 
 A camera saturates the lights it sees: the reconstruction keeps their samples as lower bounds of
-the radiance (:mod:`arlight.nei.acquisition.hash_grid`), and on the office the lamps' captured power was 4
-to 6 times too low. The walls and the floor measured them nonetheless: a surface at x shows
+the radiance (:mod:`arlight.nei.acquisition.hash_grid`), so their captured power is too low,
+often several times. The walls and the floor measured them nonetheless: a surface at x shows
 L(x) = rho(x) (E_rest(x) + sum_k g_k E_k(x)) / pi, E_rest the irradiance from the cloud's
 unclipped samples and E_k from light k's clipped samples as captured; too small a gain g_k
 leaves light k's falloff and its shadows in the reflectance the material estimation infers.
@@ -16,17 +16,11 @@ albedo edges and the few points a model error misreads count little. E_rest come
 cone tracing with the same 64 directions at every point (neighbours share their sampling
 error, which then cancels within a patch) and E_k from shadow rays to the light merged into
 about 96 patches (:func:`light_patches`), aimed two voxels off the light's surface (aimed at
-the surface itself, the voxel march stopped in the light's own voxels short of it: 8 to 12 % of
-the rays to the office's lights came out blocked that a ray cast in the true scene found open;
-aimed off it, 0.5 to 1.3 %).
+the surface itself, the voxel march stops in the light's own voxels short of it).
 
 Across patches, those of one colour should have one reflectance (colour Retinex): the patches'
-means, grouped by their chromaticity, join the loss (:func:`fit_gains`).
-
-On the office (``arlight bench nei-render``): window gain 2.91, ceiling panel 3.95 (true power
-over captured: 3.14 and 4.02; 2.15 and 4.27 without the colour groups); DIT's difference-image
-error 46.4 -> 32.0 %, the object's 43.8 -> 16.4 % (:mod:`arlight.eval.bench_nei_render`,
-docs/rendering.md).
+means, grouped by their chromaticity, join the loss (:func:`fit_gains`). The bench reports
+the recovered gains beside the true ones (docs/results.md).
 """
 
 from __future__ import annotations
@@ -215,8 +209,7 @@ def light_patches(cloud: PointCloud, samples: np.ndarray, area: np.ndarray,
     ``count`` patches on a grid of cubes as wide as sqrt(total area / count): each patch at its
     samples' mean position and normal, with their summed radiance x area, so the patches carry
     the light's power and its pattern. Returns positions, unit normals and radiance x area, (M,
-    3) each. (192 samples drawn at random gave the office's window a gain of 2.0 to 2.4 from draw
-    to draw.)"""
+    3) each (a random subset of the samples instead moves the gain from draw to draw)."""
     side = np.sqrt(max(float(area.sum()), 1e-12) / count)
     _, cell = np.unique(np.floor(cloud.positions[samples] / side).astype(np.int64), axis=0, return_inverse=True)
     cell = cell.ravel()
@@ -237,17 +230,12 @@ def fit_gains(observed: np.ndarray, rest: np.ndarray, lights: np.ndarray, patch:
     their group's mean enter the same loss, each counted as many times as its patch has points.
     A light whose gain going back to 1 would cost less than ``s.significance`` of the loss at
     gains 1 keeps 1, and the others are fitted again: the shading barely depends on it, so its
-    gain would be whatever the noise asks for (on a real 7-Scenes kitchen, 19 clusters of
-    saturated samples, white cabinets among them, and three went to the bound of 50 for less than
-    0.2 %; the office's window and ceiling panel cost 3.0 and 4.9 %, the Cornell room's light
-    15 %).
+    gain would be whatever the noise asks for (saturated white cabinets are clusters too, and
+    their gains would run to the bound).
 
-    The flatness within patches alone tells the gains apart only faintly: on the office its loss
-    at the true gains (3.14, 4.02) was 1.4 % above its minimum at (2.15, 4.27). Across patches of
-    one colour, as colour Retinex has it (a change of reflectance comes with a change of colour,
-    a change of shading does not), the lights' falloff over metres is seen too: the groups' loss
-    was 20 to 25 % lower at the true gains than at those, and the fit with both gives 2.87-3.00
-    and 3.56-3.95 (three seeds)."""
+    The flatness within patches alone tells the gains apart only faintly. Across patches of one
+    colour, as colour Retinex has it (a change of reflectance comes with a change of colour, a
+    change of shading does not), the lights' falloff over metres is seen too."""
     count = np.bincount(patch).astype(np.float64)
     free = np.ones(lights.shape[1], bool)
     groups = 0 if group is None else int(group.max()) + 1
@@ -367,7 +355,7 @@ def apply_gains(cloud: PointCloud, lights: list[np.ndarray], gains, fit_points: 
 def cached_recovery(cloud: PointCloud, cache: Path, settings: RecoverySettings = RecoverySettings(),
                     seed: int = 0) -> tuple[PointCloud, LightRecovery]:
     """:func:`recover_clipped_lights`, its gains kept in the JSON file ``cache`` (beside the
-    reconstruction: the fit takes 11-14 s on the office) under a hash of the cloud, the settings
+    reconstruction: the fit takes seconds) under a hash of the cloud, the settings
     and the seed; a cache for another cloud or settings, or one that cannot be read, is fitted
     again and rewritten (a folder that cannot be written to only logs a warning)."""
     digest = cloud.digest()

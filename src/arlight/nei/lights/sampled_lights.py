@@ -6,17 +6,14 @@ straightforward"), here as an exact split of each sample's radiance.
 A sample whose luminance exceeds ``threshold`` keeps ``threshold`` worth of its colour in the
 environment and gives the rest, its excess, to a light: a patch at the sample, facing along its
 normal, of the area the cloud's density gives it (pi R^2 / n, the n samples within R, twice the
-distance to its NEIGHBOURS-th nearest; pi r_k^2 / k alone gave a regular lattice 0.79 of its
+distance to its NEIGHBOURS-th nearest; pi r_k^2 / k alone underestimates a regular lattice's
 area). Cones then read an environment without the excess, and each surface point
 draws lights in proportion to their power and sends a shadow ray through the object to each
 (:class:`LightShadowPlan`): what the object takes of the excess comes from rays to where it is,
 instead of from the blurred lookups of the few cones that meet it. Material estimation adds
-the lights' irradiance from the same kind of rays (:func:`light_irradiance`): with the lights
-read by cones there and by rays here, the estimated reflectance and the blocked light no longer
-matched, and VCT's error from the true radiance went from 66 to 100 %. The split changes no
-radiance: environment plus lights is the cloud. On the office (``med``, 8 samples) the
-difference image's error from the capture fell from 54 to 48 % (DIT), 54 to 50 % (EM) and 73 to
-58 % (VCT); from the true radiance from 46 to 42, 46 to 42 and 66 to 48 % (docs/rendering.md).
+the lights' irradiance from the same kind of rays (:func:`light_irradiance`), so that the
+estimated reflectance and the blocked light match. The split changes no radiance: environment
+plus lights is the cloud.
 """
 
 from __future__ import annotations

@@ -16,10 +16,6 @@ covariance sums are pooled over the cells within ``radius`` whose normals agree;
 k_s where a t-test of that slope, clustered by frame, rejects 0 (:func:`fit_gloss`), and is
 matte (0) elsewhere. With ``fresnel`` S is weighted by the coat's Fresnel curve
 (:func:`fresnel_shape`) and k_s is its value at normal incidence.
-
-On the simulated office (60 frames, aperture 0.07 sr) this finds 54 % of the table top glossy,
-median k_s 0.018 (its coat's is 0.5 x 0.04 = 0.019), and 5 % of the matte floor, faint ones
-(docs/rendering.md).
 """
 
 from __future__ import annotations
@@ -134,7 +130,7 @@ class SurfaceGloss:
 
     def at_and_coat(self, positions: np.ndarray, facing: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`at`, and the share of a full dielectric coat (IOR 1.5) at the same points, from
-        one lookup (2.6 ms for the 57k pixels of a 320x180 frame): k_s at normal incidence over
+        one lookup: k_s at normal incidence over
         DIELECTRIC_F0, at most 1 (:func:`arlight.nei.lights.coat.coat_transmission`; a faint false
         alarm on a matte floor has a faint coat), 0 in matte cells. (P,) each."""
         fitted = self._fitted(positions)
@@ -150,8 +146,8 @@ class SurfaceGloss:
 
     @cached_property
     def _glossy(self) -> tuple[np.ndarray, np.ndarray]:
-        """The keys (G,) and k_s (G,) of the glossy cells alone (8k of the office's 187k cells: a
-        search among them is 4x as fast, and a matte cell gives 0 as a missing one does)."""
+        """The keys (G,) and k_s (G,) of the glossy cells alone (usually few: a search among them
+        is faster, and a matte cell gives 0 as a missing one does)."""
         glossy = self.specular > 0
         return self.keys[glossy], self.specular[glossy]
 
@@ -196,14 +192,8 @@ def fit_gloss(observations: GlossObservations, settings: GlossSettings = GlossSe
     and frame (the mean of its pixels); outliers dropped (:func:`plausible`); the slope of L on S
     about each cell's means, pooled over the cells within ``radius`` whose normals agree; its
     standard error clustered by frame (a frame's pixels share its compensation's error: counted
-    as independent, they made 13 % of the office's matte floor glossy), and the slope kept where
-    a t-test with the frames as its degrees of freedom says it is not 0 at ``false_alarm``.
-
-    Tried and not kept: cells without a significant neighbourhood taking the slope of coarser
-    cells (6 and 12 cm, pooled over 30 and 60 cm, each tested at false_alarm / 4^level). With 30
-    frames the office's table top went from 21 to 29 % glossy, its floor from 3 to 6 % (the
-    demo's 6 to 13 %), and the difference images changed by less than the seeds move them;
-    fitting 60 frames instead of 30 took the table top to 54 %."""
+    as independent, they make matte surfaces look glossy), and the slope kept where a t-test
+    with the frames as its degrees of freedom says it is not 0 at ``false_alarm``."""
     s = settings
     if len(observations.keys) == 0:  # no frame could be compensated: nothing is known to be glossy
         return SurfaceGloss(s.cell, s.aperture, np.zeros(0, np.int64), np.zeros(0, np.float32), frames, s.fresnel)
@@ -264,9 +254,8 @@ def pooled_slope(centre: np.ndarray, normal: np.ndarray, cross, spread,
 def plausible(cell: np.ndarray, lum: np.ndarray, mirror: np.ndarray, cells: int, settings: GlossSettings) -> np.ndarray:
     """Which observations (cell (N,) int, luminance L and mirror S (N,)) a gloss could explain:
     L within ``tolerance`` of its cell's median L, plus ``max_specular`` times how far S is from
-    its cell's median S. The rest saw something else there (a misregistered edge, an occluder):
-    on the office one frame saw a floor cell 1.6x as bright as four others did, which alone made
-    it as glossy as a mirror. (N,) bool."""
+    its cell's median S. The rest saw something else there (a misregistered edge, an occluder),
+    and one such view alone can make a matte cell look as glossy as a mirror. (N,) bool."""
     median_l, median_s = group_median(cell, lum, cells), group_median(cell, mirror, cells)
     return np.abs(lum - median_l[cell]) <= settings.tolerance * median_l[cell] + settings.max_specular * np.abs(
         mirror - median_s[cell])

@@ -7,9 +7,8 @@ bounce of the environment off the object where the cone met it.
 Beyond the thesis, the bright lights :mod:`arlight.nei.lights.sampled_lights` takes out of the cloud can
 be sampled apart here too (:class:`SampledLights`): the cones then read the environment without
 them, and shadow rays to lights drawn by power, through the object's own volume and past the real
-surfaces, add the rest, as the differential background does. VCT's wide cones had blurred the
-lights into the ceiling and walls around them: its Bunny came out 0.73 to 0.82 as bright as the
-truth's on the office, DIT's 0.77 to 0.85.
+surfaces, add the rest, as the differential background does (wide cones blur the lights into
+the surfaces around them).
 """
 
 from __future__ import annotations
@@ -34,8 +33,7 @@ def shade_object(obj: VirtualObject, hits: PrimaryHits, environment: Environment
                  lights: SampledLights | None = None, light_samples: int = 0) -> np.ndarray:
     """Outgoing radiance ``(M, 3)`` towards the camera of the M object pixels in ``hits``, from
     ``samples`` BRDF samples each; with ``lights``, the cones read ``lights.unlit`` and the lights
-    come by shadow rays, max(``light_samples``, ``samples``) a pixel (:func:`light_reflected`; 4
-    of them a pixel left the office's Bunny at 23.1 % error, 16 at 18.1 %, in the same time); a
+    come by shadow rays, max(``light_samples``, ``samples``) a pixel (:func:`light_reflected`); a
     secondary bounce still sees the whole ``environment``. The BRDF is sampled (stratified per
     pixel, :func:`~arlight.core.sampling.stratified_uniforms`) and evaluated on the host, in each
     pixel's local frame (Mitsuba's ``Frame3f`` about its normal, on the device)."""

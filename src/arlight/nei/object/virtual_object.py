@@ -93,8 +93,8 @@ class VirtualObject:
         """(columns, rows) of the pixels whose (jittered) centres can see the object: the box of
         its bounding box's projected corners, a pixel wider, where the camera is an undistorted
         pinhole with the whole box in front of it (a convex box then projects into the hull of
-        its corners); the whole image otherwise. On the office the object covers a few percent
-        of the frame, and casting every pixel cost more on the host than the rays themselves."""
+        its corners); the whole image otherwise. An object usually covers a few percent of the
+        frame, and casting every pixel costs more on the host than the rays themselves."""
         everything = slice(0, camera.width), slice(0, camera.height)
         if not isinstance(camera, PinholeCamera) or camera.is_distorted:
             return everything

@@ -175,10 +175,8 @@ class ObjectVolume:
         empty corners of its box; it steps half a diameter. The fraction of its cross-section the
         object blocks is the largest occupancy of its footprint along the way: exact for a convex
         object, where compositing the occupancies step by step (as scene cone tracing does)
-        over-occludes cones that graze the boundary for many steps. Measured against the view
-        factor of a sphere's shadow (tests/test_nei_rendering.py), 16 to 1024 cones a point are
-        within 5 %; compositing over-occluded by 10 to 30 %, nearest-voxel lookups by 8 to 30 %,
-        the full mip chain under-occluded 16 cones by 30 %."""
+        over-occludes cones that graze the boundary for many steps (tests/test_nei_rendering.py
+        checks the march against the view factor of a sphere's shadow)."""
         n = dr.width(directions)
         o, d = self._to_voxels(origins, directions)
         t_enter, t_exit, hit_box = self.box_interval(origins, directions)
