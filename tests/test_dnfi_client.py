@@ -22,6 +22,7 @@ from arlight.dnfi.light_model import LightModel
 from arlight.eval.simulated_client import simulated_client
 from arlight.world.builtin_scenes import builtin_scene
 from arlight.world.mobile_capture import pinhole_for
+from reference_brdf import reference_brdf
 
 
 def test_prt_of_a_convex_mesh_is_the_clamped_cosine():
@@ -308,7 +309,7 @@ def test_vpls_carry_the_atlas_light_and_clusters_conserve_it():
                                       ObjectMaterial("metal", exponent=40.0)])
 def test_glossy_and_metal_objects_reflect_each_val_by_their_brdf(material):
     """Without shadows, a virtual pixel shows its PRT light (none for metal) plus, per VAL, its
-    BRDF (core.brdf, evaluated independently in NumPy) times pi I cos cos / (pi r^2 + A)."""
+    BRDF (tests/reference_brdf.py, evaluated independently in NumPy) times pi I cos cos / (pi r^2 + A)."""
     from arlight.core.sampling import orthonormal_basis
 
     scene, base_dir = builtin_scene("cornell")
@@ -332,7 +333,7 @@ def test_glossy_and_metal_objects_reflect_each_val_by_their_brdf(material):
     wo /= np.linalg.norm(wo, axis=1, keepdims=True)
     expected = gbuffer.indirect[gbuffer.virtual].astype(np.float64)
     assert (material.kind == "metal") == np.allclose(expected, 0.0)
-    reflectance = replace(material, albedo=tuple(scene.materials[obj.material].albedo)).brdf()
+    reflectance = reference_brdf(replace(material, albedo=tuple(scene.materials[obj.material].albedo)))
     for j in range(model.count):
         d = model.positions[j] - x
         r2 = np.sum(d * d, axis=1)

@@ -29,6 +29,7 @@ from arlight.nei.environment.scene_volume import SceneVolume
 from arlight.nei.environment.surface_sampling import surface_cone
 from arlight.nei.object.shading import shade_object
 from arlight.nei.object.virtual_object import PrimaryHits, VirtualObject
+from reference_brdf import reference_brdf
 
 ROOM = np.array([4.0, 3.0, 5.0])
 FACE_COLOURS = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 0], [0, 1, 1], [1, 0, 1]], float)
@@ -503,7 +504,7 @@ def test_an_object_lit_by_lights_sampled_apart_reflects_what_the_whole_furnace_g
     pixels = 8000
     normal = np.tile([0.0, 1.0, 0.0], (pixels, 1))
     hits = PrimaryHits(np.ones(pixels, bool), np.tile(obj.centre + [0.0, 0.2, 0.0], (pixels, 1)), normal, normal)
-    expected = directional_albedo_at_normal_incidence(material.brdf())
+    expected = directional_albedo_at_normal_incidence(reference_brdf(material))
     for self_shadow in ("none", "visibility"):
         radiance = shade_object(obj, hits, full, 16, self_shadow, seed=3, lights=sampled).mean(axis=0)
         np.testing.assert_allclose(radiance, expected, rtol=0.05)
@@ -526,7 +527,7 @@ def test_more_shadow_rays_per_object_pixel_keep_its_radiance_and_lower_its_noise
     spread = {}
     for light_samples in (0, 64):
         radiance = shade_object(obj, hits, full, 16, "visibility", seed=3, lights=sampled, light_samples=light_samples)
-        np.testing.assert_allclose(radiance.mean(axis=0), directional_albedo_at_normal_incidence(material.brdf()),
+        np.testing.assert_allclose(radiance.mean(axis=0), directional_albedo_at_normal_incidence(reference_brdf(material)),
                                    rtol=0.05)
         spread[light_samples] = radiance[:, 0].std()
     assert spread[64] < 0.75 * spread[0]
@@ -577,7 +578,7 @@ def test_lights_drawn_towards_a_focus_keep_the_irradiance_and_lower_its_noise():
     spread = {}
     for name, focus, share in (("power", None, 1.0), ("focus", (point, 0.1), 1.0), ("mixture", (point, 0.1), 0.5)):
         device = DeviceLights(lights, focus, share)
-        _, _, received = device.drawn(origins, normals, lane_rng(lanes, 5).next_uint32(), hidden)
+        received = device.drawn(origins, normals, lane_rng(lanes, 5).next_uint32(), hidden).received
         values = device_arrays.host(received)[:, 0]
         assert values.mean() == pytest.approx(exact, rel=4 * values.std() / np.sqrt(lanes) / exact + 0.01)
         spread[name] = values.std()
@@ -638,7 +639,7 @@ def test_glossy_objects_in_a_white_furnace_reflect_their_directional_albedo(mate
     normal = np.tile([0.0, 1.0, 0.0], (400, 1))
     hits = PrimaryHits(np.ones(400, bool), np.tile(obj.centre + [0.0, 0.2, 0.0], (400, 1)), normal, normal)
     radiance = shade_object(obj, hits, EnvironmentMapQuery(impostor), 64, "none").mean(axis=0)
-    np.testing.assert_allclose(radiance, directional_albedo_at_normal_incidence(material.brdf()), rtol=0.03)
+    np.testing.assert_allclose(radiance, directional_albedo_at_normal_incidence(reference_brdf(material)), rtol=0.03)
 
 
 def plate_bounce(obj: VirtualObject, environment, point: np.ndarray, normal: np.ndarray, lights=None,

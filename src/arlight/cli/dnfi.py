@@ -13,10 +13,9 @@ from arlight.cli.progress import progress_bar
 from arlight.cli.rig_source import Dynamic, rig_from_source
 from arlight.core.colour import linear_to_srgb, luminance
 from arlight.core.image_io import write_image
-from arlight.core.materials import ObjectMaterial
+from arlight.core.materials import MATERIAL_KINDS, ObjectMaterial
 from arlight.dnfi.client.culling import STRATEGIES
 from arlight.dnfi.client.renderer import CLIENT_STEPS, ClientRenderer, ClientSettings
-from arlight.dnfi.client.shading import KINDS
 from arlight.dnfi.server.extraction import STREAM, extract, read_stream
 from arlight.dnfi.server.pipeline import ServerSettings
 from arlight.dnfi.server.recording import RecordingError
@@ -134,8 +133,8 @@ def render_command(
         world, base_dir = open_scene(scene)
         width, height = parse_resolution(resolution)
         camera = pinhole_for(width, height, world.view.fov_y_deg)
-        if material not in KINDS:
-            raise typer.BadParameter(f"{material!r}: use {', '.join(KINDS)}", param_hint="--material")
+        if material not in MATERIAL_KINDS:
+            raise typer.BadParameter(f"{material!r}: use {', '.join(MATERIAL_KINDS)}", param_hint="--material")
         room, images = simulated_client(world, base_dir)
         renderer = ClientRenderer(room, images, camera, ClientSettings(culling=culling, tile=tile, alpha=alpha,
                                                                           material=ObjectMaterial(material)))

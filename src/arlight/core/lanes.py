@@ -8,8 +8,11 @@ sum what the kept ones return back onto their points. These are the shared piece
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from arlight.core import device_arrays
 from arlight.core.backend import dr, mi
 
 
@@ -48,3 +51,38 @@ def kept_slots(kept: np.ndarray, slots: int) -> tuple[np.ndarray, np.ndarray]:
 def sum_per_point(owner: np.ndarray, per_lane: np.ndarray, count: int) -> np.ndarray:
     """Sums ``(count, 3)`` of the lanes' values ``(L, 3)`` by their ``owner`` ``(L,)`` point."""
     return np.stack([np.bincount(owner, per_lane[:, c], minlength=count) for c in range(3)], axis=1)
+
+
+def surface_lanes(positions: np.ndarray, normals: np.ndarray, offset: float):
+    """One lane per surface point: (origins mi.Point3f, ``offset`` metres off the surface along
+    the normal; unit normals mi.Vector3f) of ``positions`` and ``normals`` (P, 3)."""
+    n = device_arrays.vectors(normals)
+    return device_arrays.points(positions) + n * offset, n
+
+
+@dataclass
+class KeptLanes:
+    """One lane per kept sample of P points (:func:`kept_slots`).
+
+    Attributes:
+        owner: (L,) int64 host, each lane's point.
+        owner_lanes: mi.UInt32 (L lanes), the same on the device.
+        slot_lanes: mi.UInt32 (L lanes), each lane's slot in the points' slot buffers.
+        origins: mi.Point3f (L lanes), its point's origin.
+        normals: mi.Vector3f (L lanes), its point's normal.
+    """
+
+    owner: np.ndarray
+    owner_lanes: object
+    slot_lanes: object
+    origins: object
+    normals: object
+
+    @classmethod
+    def of(cls, kept: np.ndarray, slots: int, origins, normals) -> "KeptLanes":
+        """The lanes of the ``kept`` (P,) samples stored from the start of each point's ``slots``
+        slots, with the points' ``origins`` and ``normals`` (P lanes) gathered."""
+        owner, slot = kept_slots(kept, slots)
+        lanes = device_arrays.uints(owner)
+        return cls(owner, lanes, device_arrays.uints(slot), device_arrays.take(origins, lanes),
+                   device_arrays.take(normals, lanes))

@@ -1,16 +1,13 @@
-"""Materials of virtual objects: the BRDFs of :mod:`arlight.core.brdf` with their parameters, as
-both frameworks use them (NEI's object shading, the DNFI client's non-diffuse materials)."""
+"""Materials of virtual objects: which BRDF of :mod:`arlight.core.shading_model` and its
+parameters, as both frameworks use them (NEI's object shading, the DNFI client's materials)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import Literal
 
-import numpy as np
-
-from arlight.core import brdf
-
 MaterialKind = Literal["lambert", "phong", "metal", "glass"]
+MATERIAL_KINDS = ("lambert", "phong", "metal", "glass")
 
 
 @dataclass(frozen=True)
@@ -29,26 +26,3 @@ class ObjectMaterial:
     k: tuple[float, float, float] = (3.2, 2.4, 1.8)
     ior: float = 1.5
     absorption: tuple[float, float, float] = (0.6, 0.3, 0.2)
-
-    def brdf(self):
-        if self.kind == "lambert":
-            return brdf.Lambert(self.albedo)
-        if self.kind == "phong":
-            return brdf.BlinnPhong(specular=self.specular, exponent=self.exponent, diffuse=self.albedo)
-        if self.kind == "metal":
-            return brdf.Metal(self.eta, self.k, self.exponent)
-        if self.kind == "glass":
-            raise ValueError("glass is an image-space effect of the DNFI client, not a BRDF to sample")
-        raise ValueError(f"unknown material {self.kind!r}: use lambert, phong, metal or glass")
-
-    @property
-    def bounce_albedo(self) -> np.ndarray:
-        """The colour a diffuse stand-in reflects in secondary bounces (section 7.4.4: the object
-        is taken as diffuse there): the albedo, or a metal's reflectance at normal incidence."""
-        if self.kind == "metal":
-            return brdf.rescaled_schlick_fresnel(np.ones(1), self.eta, self.k)[0]
-        if self.kind == "glass":
-            return np.zeros(3)
-        return np.asarray(self.albedo, np.float64) + (self.specular if self.kind == "phong" else 0.0)
-
-

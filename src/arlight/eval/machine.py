@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import os
 import platform
+from datetime import datetime, timezone
 
 from arlight.core import backend
 
 
 def machine_info() -> dict:
-    """CPU model, core count, OS, Python, and the compute backend in use."""
+    """CPU model, core count, OS, Python, the compute backend in use, and the date (UTC, ISO 8601)."""
     cpu = platform.processor() or platform.machine()
     try:
         with open("/proc/cpuinfo") as handle:
@@ -18,4 +19,5 @@ def machine_info() -> dict:
         pass
     details = backend.info()
     return {"cpu": cpu, "cores": os.cpu_count(), "os": f"{platform.system()} {platform.release()}",
-            "python": platform.python_version(), "backend": details.variant, "gpu": details.gpu}
+            "python": platform.python_version(), "backend": details.variant, "gpu": details.gpu,
+            "date": datetime.now(timezone.utc).isoformat(timespec="seconds")}

@@ -15,8 +15,10 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from arlight.core import device_arrays
 from arlight.core.cameras import PinholeCamera
 from arlight.core.materials import ObjectMaterial
+from arlight.core.shading_model import dielectric_fresnel
 
 
 def _sample(image: np.ndarray, camera: PinholeCamera, world_from_camera: np.ndarray, points: np.ndarray,
@@ -54,8 +56,7 @@ def compose_glass(shaded: np.ndarray, background: np.ndarray, mask: np.ndarray, 
     view = x - world_from_camera[:3, 3]
     view /= np.linalg.norm(view, axis=1, keepdims=True)
     cos = np.clip(-np.sum(view * n, axis=1, keepdims=True), 0.0, 1.0)
-    f0 = ((material.ior - 1.0) / (material.ior + 1.0)) ** 2
-    fresnel = f0 + (1.0 - f0) * (1.0 - cos) ** 5
+    fresnel = device_arrays.host(dielectric_fresnel(device_arrays.floats(cos[:, 0]), material.ior))[:, None]
     behind = background[mask].astype(np.float64)
     reflected = _sample(source, camera, world_from_camera, x + distance * (view + 2.0 * cos * n), behind)
     refracted = _sample(source, camera, world_from_camera, x + distance * refract(view, n, 1.0 / material.ior),

@@ -31,6 +31,7 @@ import numpy as np
 from arlight.core import device_arrays
 from arlight.core.backend import dr, mi
 from arlight.core.materials import ObjectMaterial
+from arlight.core.shading_model import DeviceBRDF, material_table
 from arlight.dnfi.client.culling import LightLists, TileGrid
 from arlight.dnfi.client.gbuffer import ClientGBuffer
 from arlight.dnfi.client.shadow_maps import ShadowMaps
@@ -45,19 +46,6 @@ class ShadedFrame:
     radiance: np.ndarray
     evaluated: int
     visibility_tests: int
-
-
-KINDS = {"lambert": 0, "phong": 1, "metal": 2, "glass": 3}
-
-
-def material_table(materials: list[ObjectMaterial]) -> np.ndarray:
-    """Per object: kind, diffuse albedo (3), specular, exponent, eta (3), k (3): (K, 12) float32
-    (glass: its VAL highlights only, a specular lobe of weight 1 and no diffuse layer)."""
-    table = np.zeros((max(len(materials), 1), 12), np.float32)
-    for k, m in enumerate(materials):
-        specular = 1.0 if m.kind == "glass" else m.specular
-        table[k] = (KINDS[m.kind], *m.albedo, specular, m.exponent, *m.eta, *m.k)
-    return table
 
 
 LIGHT_CONSTANTS = 22  # per light: projection (12), position (3), normal (3), intensity (3), area (1)
@@ -200,7 +188,8 @@ def _light_pass(lanes, tiling: tuple[int, int, int], start, depth, surfaces: dic
     x, n, rho = [mi.Vector3f(*[dr.gather(mi.Float, component, lanes) for component in surfaces[name]])
                  for name in ("position", "normal", "reflectance")]
     reflectance = (lambda wi: rho) if material is None else _material_reflectance(
-        material[0], dr.maximum(dr.gather(mi.Int32, surfaces["object"], lanes), 0), material[1], x, n, rho)
+        DeviceBRDF.gathered(material[0], dr.maximum(dr.gather(mi.Int32, surfaces["object"], lanes), 0)),
+        dr.normalize(material[1] - x), n)
     constants = [dr.gather(mi.Float, lights.table, mi.UInt32(k)) for k in range(lights.count * LIGHT_CONSTANTS)]
     dr.eval(constants)  # width 1: kernel inputs the big kernel reads as scalars
     masks = [dr.gather(mi.UInt32, lights.masks, tile * lights.words + k) for k in range(lights.words)]
@@ -282,21 +271,7 @@ def _light_pass(lanes, tiling: tuple[int, int, int], start, depth, surfaces: dic
     return total, mi.UInt64(tests) | (mi.UInt64(pairs) << 32)
 
 
-def _material_reflectance(table, object_index, eye, x, n, rho):
-    """pi f(wi, wo) at virtual pixels as a function of wi, by each lane's object material (rows
-    of the flat material ``table``, see :func:`material_table`): Lambert's rho, plus the
-    Blinn-Phong lobe, or the metal's F D, or glass's lobe; ``eye`` is the camera position."""
-    m = [dr.gather(mi.Float, table, object_index * 12 + c) for c in range(12)]
-    kind, specular, exponent = m[0], m[4], m[5]
-    eta, extinction = mi.Vector3f(m[6], m[7], m[8]), mi.Vector3f(m[9], m[10], m[11])
-    wo = dr.normalize(eye - x)
-
-    def reflectance(wi):
-        h = dr.normalize(wi + wo)
-        lobe = (exponent + 8.0) / 8.0 * dr.power(dr.maximum(dr.dot(n, h), 0.0), exponent)
-        c = dr.clip(dr.dot(wi, h), 0.0, 1.0)
-        fresnel = ((eta - 1.0) ** 2 + 4.0 * eta * (1.0 - c) ** 5 + extinction**2) / ((eta + 1.0) ** 2 + extinction**2)
-        return dr.select(kind > 2.5, specular * lobe, dr.select(kind > 1.5, fresnel * lobe,
-                                                               dr.select(kind > 0.5, rho + specular * lobe, rho)))
-
-    return reflectance
+def _material_reflectance(brdf: DeviceBRDF, wo, n):
+    """pi f(wi, wo) at virtual pixels as a function of wi (mi.Vector3f, world), by each lane's
+    object material; ``wo`` the unit direction to the camera, ``n`` the unit normal."""
+    return lambda wi: dr.pi * brdf.eval_world(wi, wo, n)

@@ -26,7 +26,7 @@ import numpy as np
 
 from arlight.core import device_arrays
 from arlight.core.backend import dr, mi
-from arlight.core.lanes import count_per_point, kept_slots, sum_per_point
+from arlight.core.lanes import KeptLanes, count_per_point, sum_per_point, surface_lanes
 from arlight.nei.environment.query import EnvironmentQuery
 from arlight.nei.environment.surface_sampling import surface_cone
 from arlight.nei.lights.coat import coat_transmission, coat_weights
@@ -64,8 +64,7 @@ class DifferentialPlan:
         count = len(positions)
         if count == 0:
             return cls(samples, cache, None, None, None, None, np.zeros(0, np.int64))
-        n = device_arrays.vectors(normals)
-        origins = device_arrays.points(positions) + n * offset
+        origins, n = surface_lanes(positions, normals, offset)
         directions, solid_angle = dr.zeros(mi.Vector3f, count * cache), dr.zeros(mi.Float, count * cache)
         first = dr.arange(mi.UInt32, count) * cache
 
@@ -104,13 +103,10 @@ class DifferentialPlan:
         traced = np.minimum(self.hits, self.cache)
         if not traced.any():
             return delta
-        owner, slot = kept_slots(traced, self.cache)
+        kept = KeptLanes.of(traced, self.cache, self.origins, self.normals)
         hidden = environment if hidden is None else hidden
-        owner_lanes = device_arrays.uints(owner)
-        o = device_arrays.take(self.origins, owner_lanes)
-        index = device_arrays.uints(slot)
-        w, cone = device_arrays.take(self.directions, index), device_arrays.take(self.solid_angle, index)
-        n = device_arrays.take(self.normals, owner_lanes)
+        o, n, owner_lanes = kept.origins, kept.normals, kept.owner_lanes
+        w, cone = device_arrays.take(self.directions, kept.slot_lanes), device_arrays.take(self.solid_angle, kept.slot_lanes)
         # the object blocks the cone's axis as a ray: the widest cones' "largest occupancy along
         # the way" is exact only for convex objects and leaves a concave object's shadow too weak
         ray = dr.zeros(mi.Float, dr.width(w))
@@ -136,7 +132,7 @@ class DifferentialPlan:
         lanes = device_arrays.uints(meets)
         change = device_arrays.take(share, lanes) * (
             diffuse_bounce(hit.take(lanes), environment, volume.voxel, seed, volume, lights) - device_arrays.take(behind, lanes))
-        sums = sum_per_point(owner[meets], device_arrays.host(change), count)
+        sums = sum_per_point(kept.owner[meets], device_arrays.host(change), count)
         weight = np.where(traced > 0, self.hits / np.maximum(traced, 1), 0.0)
         return reflectance * sums * (weight / self.samples)[:, None]
 

@@ -28,7 +28,7 @@ from arlight.core import device_arrays
 from arlight.core.alias_table import AliasTable
 from arlight.core.backend import dr, mi
 from arlight.core.colour import luminance
-from arlight.core.lanes import count_per_point, kept_slots, lane_rng, sum_per_point
+from arlight.core.lanes import KeptLanes, count_per_point, lane_rng, sum_per_point, surface_lanes
 from arlight.core.pointcloud_io import PointCloud
 from arlight.nei.environment.distance_impostor import HIDDEN_MARGIN, HIDDEN_TOLERANCE
 from arlight.nei.lights.coat import coat_transmission, coat_weights
@@ -88,6 +88,25 @@ class ExtractedLights:
         return luminance(self.radiance) * self.area
 
 
+@dataclass
+class LightSample:
+    """One light drawn per lane (as pbrt-v4's ``LightLiSample``).
+
+    Attributes:
+        index: mi.UInt32, the drawn light.
+        direction: mi.Vector3f, unit, from the surface point towards it.
+        distance: mi.Float, metres to it.
+        received: mi.Vector3f (RGB), what it sends to the point, weighted for its probability:
+            radiance x area / probability x cos x cos' / d^2 (the irradiance estimate, before any
+            occluder), 0 where a real surface hides it or it lies behind the point.
+    """
+
+    index: object
+    direction: object
+    distance: object
+    received: object
+
+
 class DeviceLights:
     """:class:`ExtractedLights` on the device, with the alias table they are drawn from
     (``table``): by power, or with ``focus`` (a centre (3,) and a radius, metres) by power over
@@ -138,15 +157,14 @@ class DeviceLights:
         distance = dr.norm(to_light)
         return to_light / distance, distance
 
-    def drawn(self, origins, normals, bits, visibility):
-        """A light drawn by power with the uniform 32-bit integers ``bits`` (mi.UInt32) for surface points
-        (``origins``, unit ``normals``): (unit direction and distance to it; what it sends there,
-        :meth:`received`, 0 where it lies behind the surface)."""
-
+    def drawn(self, origins, normals, bits, visibility) -> LightSample:
+        """A light drawn from :attr:`table` with the uniform 32-bit integers ``bits`` (mi.UInt32)
+        for surface points (``origins``, unit ``normals``); its ``received`` is 0 where it lies
+        behind the surface."""
         j = self.table.sample(bits)
         w, distance = self.towards(origins, j)
         received = self.received(origins, normals, j, w, distance, visibility)
-        return w, distance, dr.select(dr.dot(normals, w) > 0, received, 0.0)
+        return LightSample(j, w, distance, dr.select(dr.dot(normals, w) > 0, received, 0.0))
 
     def received(self, origins, normals, j, w, distance, visibility):
         """What light ``j`` sends to surface points (``origins``, unit ``normals``) along ``w``
@@ -169,19 +187,17 @@ class SampledLights:
     unlit: object
     visibility: object
 
-    def arriving(self, origins, normals, seed: int, occluder=None, start: float = 0.0):
-        """One light drawn by power per lane at surface points (``origins``, unit ``normals``,
-        mi types): (its unit direction mi.Vector3f; the irradiance it brings, radiance x area /
-        probability x cos x cos' / d^2, mi.Vector3f, 0 behind the surface or where a real surface
-        hides it, times its transmittance through ``occluder``, an ObjectVolume marched from
-        ``start`` metres)."""
+    def arriving(self, origins, normals, seed: int, occluder=None, start: float = 0.0) -> LightSample:
+        """One light drawn per lane at surface points (``origins``, unit ``normals``, mi types),
+        its ``received`` also times its transmittance through ``occluder`` (an ObjectVolume
+        marched from ``start`` metres; None: no occluder)."""
         lanes = dr.width(origins)
-        w, distance, received = self.lights.drawn(origins, normals, lane_rng(lanes, seed).next_uint32(),
-                                                  self.visibility)
+        sample = self.lights.drawn(origins, normals, lane_rng(lanes, seed).next_uint32(), self.visibility)
         if occluder is not None:
-            received = received * occluder.march(origins, w, dr.zeros(mi.Float, lanes), t_limit=distance,
-                                                 start=start).transmittance
-        return w, received
+            sample.received = sample.received * occluder.march(
+                origins, sample.direction, dr.zeros(mi.Float, lanes), t_limit=sample.distance,
+                start=start).transmittance
+        return sample
 
 
 def light_irradiance(positions: np.ndarray, normals: np.ndarray, lights: DeviceLights, visibility, samples: int,
@@ -195,13 +211,12 @@ def light_irradiance(positions: np.ndarray, normals: np.ndarray, lights: DeviceL
     count = len(positions)
     if count == 0 or lights.count == 0:
         return np.zeros((count, 3))
-    n = device_arrays.vectors(normals)
-    origins = device_arrays.points(positions) + n * offset
+    origins, n = surface_lanes(positions, normals, offset)
     coat = coat_weights(coat, count)
 
     def body(k, total, rng):
-        w, _, received = lights.drawn(origins, n, rng.next_uint32(), visibility)
-        return k + 1, total + coat_transmission(coat, dr.dot(n, w)) * received, rng
+        light = lights.drawn(origins, n, rng.next_uint32(), visibility)
+        return k + 1, total + coat_transmission(coat, dr.dot(n, light.direction)) * light.received, rng
 
     _, total, _ = dr.while_loop((mi.UInt32(0), dr.zeros(mi.Vector3f, count), lane_rng(count, seed)),
                                 lambda k, total, rng: k < samples, body, labels=("k", "total", "rng"),
@@ -230,8 +245,7 @@ class LightShadowPlan:
         count = len(positions)
         if count == 0 or lights.count == 0:
             return cls(samples, None, None, None, np.zeros(count, np.int64))
-        n = device_arrays.vectors(normals)
-        origins = device_arrays.points(positions) + n * offset
+        origins, n = surface_lanes(positions, normals, offset)
         light = dr.zeros(mi.UInt32, count * samples)
         first = dr.arange(mi.UInt32, count) * samples
 
@@ -266,13 +280,12 @@ class LightShadowPlan:
         count = len(self.hits)
         if not self.hits.any():
             return np.zeros((count, 3))
-        owner, slot = kept_slots(self.hits, self.samples)
-        index = device_arrays.uints(owner)
-        o, n = device_arrays.take(self.origins, index), device_arrays.take(self.normals, index)
-        j = dr.gather(mi.UInt32, self.light, device_arrays.uints(slot))
+        kept = KeptLanes.of(self.hits, self.samples, self.origins, self.normals)
+        o, n = kept.origins, kept.normals
+        j = dr.gather(mi.UInt32, self.light, kept.slot_lanes)
         w, distance = lights.towards(o, j)
         blocked = 1.0 - volume.march(o, w, dr.zeros(mi.Float, dr.width(w)), t_limit=distance).transmittance
-        through = coat_transmission(device_arrays.take(coat_weights(coat, count), index), dr.dot(n, w))
+        through = coat_transmission(device_arrays.take(coat_weights(coat, count), kept.owner_lanes), dr.dot(n, w))
         change = -blocked * through * lights.received(o, n, j, w, distance, environment)
-        sums = sum_per_point(owner, device_arrays.host(change), count)
+        sums = sum_per_point(kept.owner, device_arrays.host(change), count)
         return reflectance * sums / (np.pi * self.samples)

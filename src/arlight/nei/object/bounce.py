@@ -42,6 +42,5 @@ def diffuse_bounce(hit: ObjectHit, environment: EnvironmentQuery, offset: float,
         ray = dr.zeros(mi.Float, dr.width(directions))
         incoming = incoming * occluder.march(origins, directions, ray, start=offset).transmittance
     if lights is not None and lights.lights.count:
-        _, arriving = lights.arriving(origins, hit.normal, seed + 1, occluder, offset)
-        incoming = incoming + arriving / dr.pi
+        incoming = incoming + lights.arriving(origins, hit.normal, seed + 1, occluder, offset).received / dr.pi
     return mi.Color3f(hit.albedo * incoming)

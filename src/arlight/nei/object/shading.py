@@ -20,6 +20,7 @@ import numpy as np
 from arlight.core import device_arrays
 from arlight.core.backend import dr, mi
 from arlight.core.sampling import stratified_uniforms
+from arlight.core.shading_model import DeviceBRDF
 from arlight.nei.environment.query import EnvironmentQuery, cone_solid_angle
 from arlight.nei.lights.sampled_lights import SampledLights
 from arlight.nei.object.bounce import diffuse_bounce
@@ -34,29 +35,33 @@ def shade_object(obj: VirtualObject, hits: PrimaryHits, environment: Environment
     """Outgoing radiance ``(M, 3)`` towards the camera of the M object pixels in ``hits``, from
     ``samples`` BRDF samples each; with ``lights``, the cones read ``lights.unlit`` and the lights
     come by shadow rays, max(``light_samples``, ``samples``) a pixel (:func:`light_reflected`); a
-    secondary bounce still sees the whole ``environment``. The BRDF is sampled (stratified per
-    pixel, :func:`~arlight.core.sampling.stratified_uniforms`) and evaluated on the host, in each
-    pixel's local frame (Mitsuba's ``Frame3f`` about its normal, on the device)."""
+    secondary bounce still sees the whole ``environment``. The BRDF
+    (:class:`~arlight.core.shading_model.DeviceBRDF`) is sampled (stratified per pixel,
+    :func:`~arlight.core.sampling.stratified_uniforms`) and evaluated on the device, in each
+    pixel's local frame (Mitsuba's ``Frame3f`` about its normal)."""
     count = len(hits.position)
     if count == 0:
         return np.zeros((0, 3))
 
     rng = np.random.default_rng(seed)
     pixels = _ObjectPixels(hits, samples, obj.volume.voxel)
-    reflectance = obj.material.brdf()
-    wi, pdf = reflectance.sample(stratified_uniforms(count, samples, rng), pixels.wo)
-    usable = (pdf > 0) & (wi[:, 2] > 0)
-    weight = np.where(usable[:, None], reflectance.eval(wi, pixels.wo) * wi[:, 2:3] / np.where(usable, pdf, 1.0)[:, None],
-                      0.0)
-    w = dr.normalize(pixels.frame.to_world(device_arrays.vectors(wi)))
-    cone = cone_solid_angle(device_arrays.floats(np.where(usable, pdf, 1.0)), samples)
+    brdf = DeviceBRDF.of(obj.material)
+    u = device_arrays.floats(stratified_uniforms(count, samples, rng).astype(np.float32).ravel())
+    lane = dr.arange(mi.UInt32, count * samples)
+    wi, pdf = brdf.sample(mi.Point2f(dr.gather(mi.Float, u, 2 * lane), dr.gather(mi.Float, u, 2 * lane + 1)),
+                          pixels.wo)
+    usable = (pdf > 0) & (wi.z > 0)
+    safe_pdf = dr.select(usable, pdf, 1.0)
+    weight = dr.select(usable, brdf.eval(wi, pixels.wo) * wi.z / safe_pdf, 0.0)
+    w = dr.normalize(pixels.frame.to_world(wi))
+    cone = cone_solid_angle(safe_pdf, samples)
     incoming = (environment if lights is None else lights.unlit).query(pixels.origins, w, cone).radiance
     if self_shadow != "none":
         blocked = obj.volume.march(pixels.origins, w, cone, start=obj.volume.voxel)
         incoming = incoming * blocked.transmittance
         if self_shadow == "bounce":
             incoming = incoming + (1.0 - blocked.transmittance) * diffuse_bounce(blocked, environment, obj.volume.voxel, seed + 1)
-    radiance = device_arrays.block_means(incoming * device_arrays.vectors(weight), samples)
+    radiance = device_arrays.block_means(incoming * weight, samples)
     if lights is not None and lights.lights.count:
         light_pixels = pixels if light_samples <= samples else _ObjectPixels(hits, light_samples, obj.volume.voxel)
         radiance = radiance + light_reflected(obj, light_pixels, lights, self_shadow != "none", seed + 2)
@@ -67,15 +72,15 @@ class _ObjectPixels:
     """The M object pixels of ``hits``, each repeated for its ``samples`` lanes (M samples lanes
     in all, a pixel's lanes consecutive): ``normal`` (mi.Vector3f), ``frame`` (mi.Frame3f about
     it), ``origins`` (mi.Point3f, ``offset`` metres off the surface) and ``wo``, the direction
-    to the camera in the frame ((M samples, 3) float64, at least 1e-4 above the surface)."""
+    to the camera in the frame (mi.Vector3f, at least 1e-4 above the surface)."""
 
     def __init__(self, hits: PrimaryHits, samples: int, offset: float) -> None:
         self.samples = samples
         normal = device_arrays.vectors(hits.normal)
-        wo = device_arrays.host(mi.Frame3f(normal).to_local(device_arrays.vectors(hits.to_camera)))
-        wo[:, 2] = np.maximum(wo[:, 2], 1e-4)
-        self.wo = np.repeat(wo, samples, axis=0)
+        wo = mi.Frame3f(normal).to_local(device_arrays.vectors(hits.to_camera))
         pixel = dr.arange(mi.UInt32, len(hits.position) * samples) // samples
+        wo = device_arrays.take(mi.Vector3f(wo.x, wo.y, dr.maximum(wo.z, 1e-4)), pixel)
+        self.wo = wo
         self.normal = device_arrays.take(normal, pixel)
         self.frame = mi.Frame3f(self.normal)
         self.origins = device_arrays.take(device_arrays.points(hits.position), pixel) + self.normal * offset
@@ -89,8 +94,7 @@ def light_reflected(obj: VirtualObject, pixels: _ObjectPixels, lights: SampledLi
     object (with ``self_shadow``; its transmittance through the volume) and no real surface hides
     the light."""
     voxel = obj.volume.voxel
-    w, received = lights.arriving(pixels.origins, pixels.normal, seed, obj.volume if self_shadow else None, voxel)
-    wi = device_arrays.host(pixels.frame.to_local(w))
-    brdf = np.where((wi[:, 2] > 0)[:, None],
-                    obj.material.brdf().eval(np.where(wi[:, 2:3] > 0, wi, [0.0, 0.0, 1.0]), pixels.wo), 0.0)
-    return (device_arrays.host(received) * brdf).reshape(-1, pixels.samples, 3).mean(axis=1)
+    light = lights.arriving(pixels.origins, pixels.normal, seed, obj.volume if self_shadow else None, voxel)
+    received, wi = light.received, pixels.frame.to_local(light.direction)
+    brdf = DeviceBRDF.of(obj.material).eval(wi, pixels.wo)
+    return device_arrays.block_means(received * brdf, pixels.samples)

@@ -14,6 +14,7 @@ from arlight.core.cameras import PinholeCamera, camera_rays, pixel_grid
 from arlight.core.materials import ObjectMaterial
 from arlight.core.mesh import TriangleMesh, box_corners
 from arlight.core.pose import invert
+from arlight.core.shading_model import bounce_albedo
 from arlight.nei.object.volume import ObjectVolume
 
 
@@ -52,7 +53,7 @@ class VirtualObject:
         self.material = material
         self.world_from_object = mesh.placement(position, scale, rotate_y_deg, up)
         self.world_mesh = mesh.transformed(self.world_from_object)
-        self.volume = ObjectVolume.build(mesh, self.world_from_object, volume_resolution, material.bounce_albedo)
+        self.volume = ObjectVolume.build(mesh, self.world_from_object, volume_resolution, bounce_albedo(material))
         self._scene = mi.load_dict({"type": "scene", "object": self.world_mesh.to_mitsuba("object")})
 
     @property

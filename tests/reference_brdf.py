@@ -1,4 +1,5 @@
-"""BRDFs in a local shading frame (z = surface normal), vectorised over ``N`` direction pairs.
+"""The tests' independent NumPy reference of :mod:`arlight.core.shading_model`: the same BRDFs in
+a local shading frame (z = surface normal), vectorised over ``N`` direction pairs, float64.
 
 Every BRDF offers ``eval(wi, wo)`` -> ``(N, 3)`` BRDF value f (1/sr, RGB, without the cosine),
 ``sample(u, wo)`` -> ``(wi (N, 3), pdf (N,))`` and ``pdf(wi, wo)`` -> ``(N,)`` in solid angle.
@@ -14,6 +15,7 @@ import numpy as np
 
 from arlight.core import sampling
 from arlight.core.colour import luminance
+from arlight.core.materials import ObjectMaterial
 
 
 def _rgb(value) -> np.ndarray:
@@ -140,3 +142,14 @@ class Metal:
     def pdf(self, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
         return _lobe_pdf(wi, wo, self.exponent)
 
+
+
+def reference_brdf(material: ObjectMaterial):
+    """The NumPy BRDF of ``material`` (glass: its VAL highlights' lobe, weight 1, no diffuse)."""
+    if material.kind == "lambert":
+        return Lambert(material.albedo)
+    if material.kind == "phong":
+        return BlinnPhong(specular=material.specular, exponent=material.exponent, diffuse=material.albedo)
+    if material.kind == "metal":
+        return Metal(material.eta, material.k, material.exponent)
+    return BlinnPhong(specular=1.0, exponent=material.exponent, diffuse=0.0)
