@@ -14,10 +14,11 @@ from arlight.core.backend import mitsuba
 from arlight.core.materials import ObjectMaterial
 from arlight.core.mesh import TriangleMesh, box_corners
 from arlight.core.pose import look_at
-from arlight.dnfi.client.culling import TileGrid, pair_tests, tile_corners_world, tll_ranges
+from arlight.dnfi.client.culling import pair_tests, tll_ranges
 from arlight.dnfi.client.prt import indirect_radiance, transfer_coefficients
 from arlight.dnfi.client.renderer import ClientRenderer, ClientSettings
 from arlight.dnfi.client.shadow_maps import fit_frustum
+from arlight.dnfi.client.tiles import TileGrid, tile_corners_world
 from arlight.dnfi.light_model import LightModel
 from arlight.eval.simulated_client import simulated_client
 from arlight.world.builtin_scenes import builtin_scene

@@ -20,12 +20,13 @@ from arlight.core.materials import ObjectMaterial
 from arlight.core.mesh import box_corners
 from arlight.core.timing import StepTimer
 from arlight.dnfi.client.camera_animation import approach_poses
-from arlight.dnfi.client.culling import Strategy, TileGrid, cull
+from arlight.dnfi.client.culling import Strategy, cull
 from arlight.dnfi.client.gbuffer import ClientGBuffer, ClientObject, client_gbuffer, virtual_scene
 from arlight.dnfi.client.glass import compose_glass
 from arlight.dnfi.client.room import CameraImages, ClientRoom
 from arlight.dnfi.client.shading import ShadedFrame, shade
 from arlight.dnfi.client.shadow_maps import ShadowMaps
+from arlight.dnfi.client.tiles import TileGrid
 from arlight.dnfi.light_model import LightModel
 
 CLIENT_STEPS = ("gbuffer", "shadow_maps", "culling", "shading")

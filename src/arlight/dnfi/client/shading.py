@@ -32,9 +32,9 @@ from arlight.core import device_arrays
 from arlight.core.backend import dr, mi
 from arlight.core.materials import ObjectMaterial
 from arlight.core.shading_model import DeviceBRDF, material_table
-from arlight.dnfi.client.culling import LightLists, TileGrid
 from arlight.dnfi.client.gbuffer import ClientGBuffer
 from arlight.dnfi.client.shadow_maps import ShadowMaps
+from arlight.dnfi.client.tiles import LightLists, TileGrid
 from arlight.dnfi.light_model import LightModel
 
 
