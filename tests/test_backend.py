@@ -54,3 +54,30 @@ def test_device_arrays_round_trip_any_length(count):
                                   values)
     np.testing.assert_array_equal(np.asarray(device_arrays.uints(slots)), slots)
     np.testing.assert_array_equal(np.asarray(device_arrays.floats(values[:, 0])), values[:, 0])
+
+
+def test_frozen_functions_replay_and_leave_the_collector_as_it_was():
+    """core.frozen.freeze records on the first call, replays on the next with other inputs, and
+    restores the cyclic collector's state (disabled inside the call only)."""
+    import gc
+
+    from arlight.core.backend import dr, mi
+    from arlight.core.frozen import freeze
+
+    inside = []
+
+    def double_plus(x):
+        inside.append(gc.isenabled())
+        return x * 2.0 + 1.0
+
+    frozen = freeze(double_plus)
+    assert list(np.asarray(frozen(mi.Float([1.0, 2.0])))) == [3.0, 5.0]
+    assert list(np.asarray(frozen(mi.Float([4.0, 5.0, 6.0])))) == [9.0, 11.0, 13.0]
+    assert gc.isenabled() and inside and not any(inside)
+    gc.disable()
+    try:
+        frozen(mi.Float([1.0]))
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
+    assert dr.width(frozen(mi.Float([0.0, 0.0]))) == 2

@@ -9,6 +9,7 @@ import numpy as np
 import typer
 from rich.console import Console
 
+from arlight.cli.options import resolution as parse_resolution
 from arlight.cli.progress import progress_bar
 from arlight.cli.rig_source import Dynamic, rig_from_source
 from arlight.core.colour import linear_to_srgb, luminance
@@ -16,6 +17,7 @@ from arlight.core.image_io import write_image
 from arlight.core.materials import MATERIAL_KINDS, ObjectMaterial
 from arlight.dnfi.client.culling import STRATEGIES
 from arlight.dnfi.client.renderer import CLIENT_STEPS, ClientRenderer, ClientSettings
+from arlight.dnfi.server.calibration import CalibrationError, calibrate, checker_centres, stack_entries
 from arlight.dnfi.server.extraction import STREAM, extract, read_stream
 from arlight.dnfi.server.pipeline import ServerSettings
 from arlight.dnfi.server.recording import RecordingError
@@ -74,8 +76,6 @@ def calibrate_command(
     """Photometric calibration of a server camera (thesis 5.1.1): response curve from an exposure
     stack, 3x3 colour matrix from a ColorChecker in view. Name the file as a camera's
     ``calibration`` in rig.json and its frames are colour corrected (docs/light-model.md)."""
-    from arlight.dnfi.server.calibration import CalibrationError, calibrate, checker_centres, stack_entries
-
     console = Console()
     try:
         entries = stack_entries(stack)
@@ -121,8 +121,6 @@ def render_command(
     out: Path = typer.Option(..., "--out", help="Output folder (frames/, timing.json)."),
 ) -> None:
     """Render a client's augmented frames from a LightModel stream."""
-    from arlight.cli.options import resolution as parse_resolution
-
     console = Console()
     try:
         if culling not in STRATEGIES:

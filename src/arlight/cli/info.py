@@ -20,15 +20,12 @@ def info() -> None:
     except backend.BackendError as error:
         console.print(f"[red]backend unavailable:[/red] {error}")
         raise typer.Exit(1) from error
-    import drjit
-    import mitsuba
-
     table = Table(show_header=False, title="arlight")
     rows = [
         ("version", arlight.__version__),
         ("python", platform.python_version()),
         ("backend", f"{details.variant} (ARLIGHT_BACKEND={details.requested})"),
-        ("mitsuba / drjit", f"{mitsuba.__version__} / {drjit.__version__}"),
+        ("mitsuba / drjit", f"{backend.mi.__version__} / {backend.dr.__version__}"),
         ("libLLVM", f"{details.libllvm_path} (LLVM {details.libllvm_version})" if details.libllvm_path else "not used"),
         ("threads", str(details.threads)),
         ("GPU", details.gpu or "none"),

@@ -26,6 +26,7 @@ from rich.table import Table
 
 from arlight.dnfi.codec import encode
 from arlight.dnfi.light_model import LightModel
+from arlight.eval.machine import machine_info
 from arlight.net.client import LightModelClient
 from arlight.net.server import LightModelServer
 
@@ -178,8 +179,6 @@ async def _fault_run(count: int) -> dict:
 
 def run(out: Path, counts: tuple[int, ...] = (1, 10, 100, 1000), seconds: float = 3.0) -> dict:
     """Run the benchmark; returns the figures (also written to ``out/dnfi-net.json``)."""
-    from arlight.eval.machine import machine_info
-
     _raise_file_limit()
     runs = [_measure(count, seconds) for count in counts]
     fault = uvloop.run(_fault_run(100))

@@ -20,7 +20,7 @@ import numpy as np
 from arlight.capture.arlight_format import write_arlight
 from arlight.capture.frame import Frame
 from arlight.core.cameras import PinholeCamera
-from arlight.core.image_io import write_image
+from arlight.core.image_io import read_image, write_image
 from arlight.world.mobile_device import DeviceSettings, FrameState, MobileDevice
 from arlight.world.renderer import RealityRenderer, RenderSettings
 from arlight.world.scene import Scene
@@ -55,8 +55,6 @@ class SimulationTruth:
                    data["scene"], Path(data["scene_base_dir"]))
 
     def radiance(self, index: int) -> np.ndarray:
-        from arlight.core.image_io import read_image
-
         return read_image(self.root / f"{index:06d}.radiance.exr")
 
 

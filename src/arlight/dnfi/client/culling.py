@@ -38,6 +38,7 @@ import numpy as np
 from arlight.core import device_arrays
 from arlight.core.backend import dr, mi
 from arlight.core.cameras import PinholeCamera
+from arlight.core.frozen import freeze
 from arlight.dnfi.client.shadow_maps import LightFrustum, frusta_table
 from arlight.dnfi.client.tiles import LightLists, TileGrid, tile_corners_world
 
@@ -77,7 +78,7 @@ def _frozen_pair_tests(with_npc: bool, with_occupancy: bool):
         return _pair_tests(corner_data, light_data, sums if with_occupancy else None, tiles, count, blocks,
                            with_npc or with_occupancy)
 
-    return dr.freeze(pair_tests_of_kind)
+    return freeze(pair_tests_of_kind)
 
 
 def _pair_tests(corner_data, light_data, sums, tiles: int, count: int, blocks: int, with_npc: bool):
@@ -198,7 +199,7 @@ def tll_ranges(grid: TileGrid, camera: PinholeCamera, world_from_camera: np.ndar
 def _frozen_ranges():
     """:func:`_ranges`, frozen (``dr.freeze``, made on first use): traced once, not per frame."""
 
-    return dr.freeze(_ranges)
+    return freeze(_ranges)
 
 
 def _ranges(tile_index, light_index, ray_data, light_data, near: float):

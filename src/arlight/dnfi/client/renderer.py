@@ -18,6 +18,7 @@ from arlight.core.backend import mi
 from arlight.core.cameras import PinholeCamera, camera_rays, pixel_grid
 from arlight.core.materials import ObjectMaterial
 from arlight.core.mesh import box_corners
+from arlight.core.settings import setting
 from arlight.core.timing import StepTimer
 from arlight.dnfi.client.camera_animation import approach_poses
 from arlight.dnfi.client.culling import Strategy, cull
@@ -34,26 +35,19 @@ CLIENT_STEPS = ("gbuffer", "shadow_maps", "culling", "shading")
 
 @dataclass(frozen=True)
 class ClientSettings:
-    """tile: pixels per tile side (8 to 32); shadow_resolution: texels per map side;
-    slices_per_frame: shadow-map slices of each kind updated per frame (None: all);
-    prt_resolution: cube-map texels per side of the PRT precomputation; material: the virtual objects' BRDF (its
-    albedo comes from the room); alpha: their opacity: below 1 they are drawn by tiled forward
-    shading with the tiled light lists, up to ``layers`` surfaces deep, alpha-blended back to
-    front over the deferred image of the real scene (thesis sections 6.3.4 and 6.4.2), and their
-    shadows on real surfaces are scaled by alpha. early_out: the shading kernel reads the
-    virtual shadow map first and skips the rest of a pair where it cannot change the pixel;
-    False runs the thesis's shader, which reads both maps at every pair facing the light (the
-    same image, more lookups: the baseline of the thesis's culling speed-ups)."""
+    """How a client renders; each field's help says what it is."""
 
-    culling: Strategy = "occupancy"
-    material: ObjectMaterial = ObjectMaterial()
-    alpha: float = 1.0
-    layers: int = 4
-    tile: int = 16
-    shadow_resolution: int = 128
-    slices_per_frame: int | None = 1
-    prt_resolution: int = 16
-    early_out: bool = True
+    culling: Strategy = setting("occupancy", "Light culling per tile: none, hemisphere, npc, occupancy or tll.")
+    material: ObjectMaterial = setting(ObjectMaterial(), "The virtual objects' BRDF (its albedo comes from the room).")
+    alpha: float = setting(1.0, "The objects' opacity; below 1 they are forward-shaded with the tiled light lists "
+                           "and alpha-blended over the real scene (thesis 6.3.4, 6.4.2), their shadows scaled by it.")
+    layers: int = setting(4, "Transparent surfaces deep that the forward pass shades per pixel.")
+    tile: int = setting(16, "Pixels per tile side (8 to 32).")
+    shadow_resolution: int = setting(128, "Texels per shadow-map side.")
+    slices_per_frame: int | None = setting(1, "Shadow-map slices of each kind re-rendered per frame (None: all).")
+    prt_resolution: int = setting(16, "Cube-map texels per side of the PRT precomputation.")
+    early_out: bool = setting(True, "Read the virtual shadow map first and skip a pair it cannot change; False "
+                              "runs the thesis's shader (both maps at every facing pair; the same image).")
 
 
 @dataclass

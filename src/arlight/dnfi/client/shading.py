@@ -30,6 +30,7 @@ import numpy as np
 
 from arlight.core import device_arrays
 from arlight.core.backend import dr, mi
+from arlight.core.frozen import freeze
 from arlight.core.materials import ObjectMaterial
 from arlight.core.shading_model import DeviceBRDF, material_table
 from arlight.dnfi.client.gbuffer import ClientGBuffer
@@ -162,7 +163,7 @@ def _frozen_light_pass(on_object: bool, early_out: bool):
         return _light_pass(lanes, tiling, start, depth, surfaces, lights, material, shadow_strength, on_object,
                            early_out)
 
-    return dr.freeze(light_pass_of_kind)
+    return freeze(light_pass_of_kind)
 
 
 def _light_pass(lanes, tiling: tuple[int, int, int], start, depth, surfaces: dict, lights: _LightConstants,

@@ -12,6 +12,7 @@ import numpy as np
 from arlight.core.cameras import Camera, EquidistantFisheyeCamera, PinholeCamera, ScaramuzzaCamera
 from arlight.core.image_io import read_image
 from arlight.core.mesh import TriangleMesh, load_mesh
+from arlight.dnfi.server.calibration import Calibration, CalibrationError
 
 MODELS = {"EquidistantFisheyeCamera": EquidistantFisheyeCamera, "ScaramuzzaCamera": ScaramuzzaCamera,
           "PinholeCamera": PinholeCamera}
@@ -58,8 +59,6 @@ def _colour_matrix(root: Path, camera: dict) -> np.ndarray | None:
     """A camera's colour matrix from its ``calibration`` file (``arlight dnfi calibrate``), if it names one."""
     if "calibration" not in camera:
         return None
-    from arlight.dnfi.server.calibration import Calibration, CalibrationError
-
     try:
         return Calibration.read(root / camera["calibration"]).colour_matrix
     except CalibrationError as error:

@@ -25,6 +25,7 @@ import numpy as np
 from arlight.core import device_arrays
 from arlight.core.backend import dr, mi
 from arlight.core.cameras import PinholeCamera
+from arlight.core.frozen import freeze
 
 
 @dataclass(frozen=True)
@@ -208,7 +209,7 @@ def _frozen_plane_kernel(key: tuple):
                 dr.scatter(target, value, order)
             return unsorted
 
-        _FROZEN[key] = dr.freeze(plane)
+        _FROZEN[key] = freeze(plane)
     return _FROZEN[key]
 
 

@@ -109,11 +109,20 @@ class AugmentSettings:
 
 @dataclass
 class AugmentedFrame:
-    """One augmented frame at G-buffer resolution. augmented: (H, W, 3) in the camera's encoded
-    colours, [0, 1]; in reference space (linear): augmented_reference, corrected (the camera
-    frame, L_c), delta (the differential background), object_radiance (0 off the object);
-    coverage: (H, W) the object's pixel coverage in [0, 1]; reflectance: (H, W, 3), estimated
-    where the object can change the background, NaN elsewhere."""
+    """One augmented frame at G-buffer resolution (H, W).
+
+    Attributes:
+        index: the capture's frame number.
+        augmented: (H, W, 3) float32 in [0, 1], the result in the camera's encoded colours.
+        augmented_reference: (H, W, 3) float32, the same in reference space (linear).
+        corrected: (H, W, 3) float32, the camera frame in reference space (L_c).
+        delta: (H, W, 3) float32, the differential background Delta L (reference space, signed).
+        object_radiance: (H, W, 3) float32, the object's shaded radiance, 0 off the object.
+        coverage: (H, W) float32 in [0, 1], the object's pixel coverage.
+        reflectance: (H, W, 3) float32, the estimated reflectance where the object can change
+            the background, NaN elsewhere.
+        compensation: the frame's colour compensation C_t.
+    """
 
     index: int
     augmented: np.ndarray
@@ -127,16 +136,26 @@ class AugmentedFrame:
 
 
 class Augmenter:
-    """Renders ``obj`` into the frames of a capture whose environment is ``cloud`` (a
-    reconstruction's point cloud, reference space) seen by ``camera``."""
+    """Renders a virtual object into the frames of a reconstructed capture (thesis table 7.2).
+
+    Built once per capture and object: the clipped lights' gains, the environment
+    representation, the lights sampled apart; then :meth:`render` per frame.
+
+    Args:
+        cloud: the reconstruction's point cloud (reference space).
+        camera: the capture's camera (the G-buffer is ``settings.acquisition.gbuffer`` of it).
+        obj: the virtual object, placed.
+        settings: how to render.
+        timer: where the steps are timed (a new one by default).
+        recovery_cache: a JSON file keeping the clipped lights' gains for this cloud
+            (:func:`arlight.nei.lights.clipped_lights.cached_recovery`); None: fitted each time.
+        gloss: the real surfaces' k_s (:mod:`arlight.nei.lights.surface_gloss`); None: all
+            Lambertian, as in the thesis, until :meth:`fit_gloss`.
+    """
 
     def __init__(self, cloud: PointCloud, camera, obj: VirtualObject, settings: AugmentSettings = AugmentSettings(),
                  timer: StepTimer | None = None, recovery_cache: Path | None = None,
                  gloss: SurfaceGloss | None = None) -> None:
-        """recovery_cache: a JSON file that keeps the clipped lights' gains for this cloud
-        (:func:`arlight.nei.lights.clipped_lights.cached_recovery`); None: fitted each time. gloss: the
-        real surfaces' k_s (:mod:`arlight.nei.lights.surface_gloss`; None: all Lambertian, as in the
-        thesis, until :meth:`fit_gloss`)."""
         if settings.method not in METHODS:
             raise ValueError(f"unknown method {settings.method!r}: use {', '.join(METHODS)}")
         self.settings, self.obj = settings, obj
@@ -156,9 +175,9 @@ class Augmenter:
             if settings.light_samples > 0:
                 lights, dimmed = ExtractedLights.split(cloud, settings.light_threshold)
                 # the object's own draws favour the lights near it (see DeviceLights' focus); the
-                # background's do so for half of theirs: its points near the object had drawn a
-                # bright spot beside them too rarely and then with its 1 / d^2 (a black pixel
-                # next to the 7-Scenes Bunny), and far ones still see the lights by power
+                # background's do so for half of theirs: its points near the object would draw a
+                # bright spot beside them too rarely and then with its 1 / d^2, and far ones
+                # still see the lights by power
                 focus = (obj.centre, 0.5 * float(np.linalg.norm(np.ptp(obj.world_mesh.bounds, axis=0))))
                 self.lights = DeviceLights(lights, focus, BACKGROUND_FOCUS_SHARE)
                 self.hidden_environment, self.material_environment = self._representation(HashGrid.from_cloud(

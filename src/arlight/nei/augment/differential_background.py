@@ -51,16 +51,27 @@ class DifferentialPlan:
     @classmethod
     def draw(cls, positions: np.ndarray, normals: np.ndarray, volume: ObjectVolume, samples: int, cache: int,
              seed: int = 0, offset: float = 0.01, horizon: float | None = None, lobe=None) -> "DifferentialPlan":
-        """Draw ``samples`` candidates per point (positions, unit normals ``(P, 3)``) and keep the
-        traced ones; ``cache`` >= ``samples`` traces every hit (the plain estimator of eq. 7.8);
-        horizon: the environment's (:func:`~arlight.nei.environment.surface_sampling.surface_cone`). lobe:
-        draws the candidates instead of the cosine cones, ``lobe(rng)`` -> (directions
-        mi.Vector3f, solid angles mi.Float), one per point's lane (a glossy lobe:
-        :func:`arlight.nei.augment.glossy_reflection.mirror_lobe`); those below the surface are dropped.
+        """Draw the candidates of eq. 7.7 and keep the ones to trace.
 
-        One lane per point loops over its candidates and stores the hits it keeps: a lane per
-        candidate (P N lanes) gathered its point's position and normal and
-        sent every box test to the host to choose from."""
+        One lane per point loops over its candidates and stores the hits it keeps (a lane per
+        candidate would gather its point's data and send every box test to the host).
+
+        Args:
+            positions: (P, 3) float, the surface points, metres.
+            normals: (P, 3) float, their unit normals.
+            volume: the object's volume, whose box the candidates are tested against.
+            samples: candidates N per point.
+            cache: traced candidates |Ha| per point at most; ``cache`` >= ``samples`` traces
+                every hit (the plain estimator of eq. 7.8).
+            seed: seed of the points' random streams.
+            offset: metres the origins sit off the surface.
+            horizon: the environment's cone limit
+                (:func:`~arlight.nei.environment.surface_sampling.surface_cone`).
+            lobe: draws the candidates instead of the cosine cones, ``lobe(rng)`` ->
+                (directions mi.Vector3f, solid angles mi.Float), one per point's lane (a glossy
+                lobe: :func:`arlight.nei.augment.glossy_reflection.mirror_lobe`); those below the
+                surface are dropped.
+        """
         count = len(positions)
         if count == 0:
             return cls(samples, cache, None, None, None, None, np.zeros(0, np.int64))
@@ -89,15 +100,24 @@ class DifferentialPlan:
     def trace(self, reflectance: np.ndarray, volume: ObjectVolume, environment: EnvironmentQuery,
               seed: int = 0, hidden: EnvironmentQuery | None = None, lights=None,
               coat: np.ndarray | None = None) -> np.ndarray:
-        """Delta L ``(P, 3)`` (reference space) given the reflectance ``(P, 3)`` of the points
-        (only rows of :attr:`affected` points are read). hidden: the environment whose radiance
-        the object hides (default ``environment``, which also lights the object's bounce); the
-        same scene without the lights that :mod:`arlight.nei.lights.sampled_lights` samples apart.
-        lights: those lights (:class:`arlight.nei.lights.sampled_lights.SampledLights`), sampled apart
-        for the object's bounce too (:func:`~arlight.nei.object.bounce.diffuse_bounce`). coat: ``(P,)`` in [0, 1], the
-        share of a dielectric coat on each point (None: none;
-        :meth:`arlight.nei.lights.surface_gloss.SurfaceGloss.at_and_coat`), whose rays count as much as it
-        lets through to the diffuse layer (:func:`arlight.nei.lights.coat.coat_transmission`)."""
+        """Delta L of eq. 7.8 at the planned points.
+
+        Args:
+            reflectance: (P, 3), the points' estimated reflectance (only the :attr:`affected`
+                rows are read).
+            volume: the object's volume, marched by each traced cone's axis.
+            environment: the captured environment; it also lights the object's bounce.
+            seed: seed of the bounce's random streams.
+            hidden: the environment whose radiance the object hides (default ``environment``):
+                the same scene without the lights sampled apart, when they are.
+            lights: those lights (:class:`arlight.nei.lights.sampled_lights.SampledLights`),
+                sampled apart for the object's bounce too.
+            coat: (P,) in [0, 1], the share of a dielectric coat on each point (None: none); its
+                rays count as far as the coat lets them through to the diffuse layer.
+
+        Returns:
+            (P, 3) float64: Delta L, reference space (0 at points no candidate met the box).
+        """
         count = len(self.hits)
         delta = np.zeros((count, 3))
         traced = np.minimum(self.hits, self.cache)

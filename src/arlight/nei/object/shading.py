@@ -32,13 +32,28 @@ SelfShadow = Literal["none", "visibility", "bounce"]
 def shade_object(obj: VirtualObject, hits: PrimaryHits, environment: EnvironmentQuery, samples: int,
                  self_shadow: SelfShadow = "visibility", seed: int = 0,
                  lights: SampledLights | None = None, light_samples: int = 0) -> np.ndarray:
-    """Outgoing radiance ``(M, 3)`` towards the camera of the M object pixels in ``hits``, from
-    ``samples`` BRDF samples each; with ``lights``, the cones read ``lights.unlit`` and the lights
-    come by shadow rays, max(``light_samples``, ``samples``) a pixel (:func:`light_reflected`); a
-    secondary bounce still sees the whole ``environment``. The BRDF
-    (:class:`~arlight.core.shading_model.DeviceBRDF`) is sampled (stratified per pixel,
-    :func:`~arlight.core.sampling.stratified_uniforms`) and evaluated on the device, in each
-    pixel's local frame (Mitsuba's ``Frame3f`` about its normal)."""
+    """The rendering equation at each object pixel by BRDF importance sampling (thesis section
+    7.4.3): L_o = 1/N sum f(w_i, w_o) cos(theta_i) L(w_i) / pdf(w_i), each sample a cone of solid
+    angle 1 / (N pdf) into the environment (Colbert and Krivanek 2007's filtered importance
+    sampling). The BRDF (:class:`~arlight.core.shading_model.DeviceBRDF`) is sampled stratified per
+    pixel (:func:`~arlight.core.sampling.stratified_uniforms`) in each pixel's local frame.
+
+    Args:
+        obj: the virtual object (its material and voxel volume).
+        hits: the M pixels where the camera sees the object.
+        environment: the captured environment (EM, DIT or VCT).
+        samples: BRDF samples N per pixel.
+        self_shadow: ``none``; ``visibility``, each cone also marches the object's own volume
+            and what it blocks is dark; ``bounce``, what it blocks is lit by one diffuse bounce of
+            the whole ``environment`` off the object.
+        seed: seed of the pixels' random streams.
+        lights: the lights sampled apart; the cones then read ``lights.unlit`` and the lights
+            come by shadow rays (:func:`light_reflected`).
+        light_samples: shadow rays per pixel to them, at least ``samples``.
+
+    Returns:
+        (M, 3) float64: outgoing radiance towards the camera, reference space.
+    """
     count = len(hits.position)
     if count == 0:
         return np.zeros((0, 3))
