@@ -8,7 +8,7 @@ from arlight.cli.main import app
 from arlight.cli.options import index_ranges, indices
 from arlight.core import backend
 from capture_fixtures import synthetic_frames
-from conftest import require_shared
+from conftest import require_scene_data, require_shared
 
 runner = CliRunner(env={"COLUMNS": "200"})
 
@@ -39,6 +39,7 @@ def test_capture_info_reports_skipped_frames_and_fails_without_usable_ones(tmp_p
 
 @pytest.mark.slow
 def test_demo_runs_the_whole_pipeline(tmp_path, monkeypatch):
+    require_scene_data("office")
     monkeypatch.setenv("ARLIGHT_CACHE", str(tmp_path / "cache"))
     result = runner.invoke(app, ["demo", "--out", str(tmp_path), "--resolution", "64x36", "--spp", "4",
                                  "--scan-frames", "6", "--orbit-frames", "2", "--quality", "low"])
@@ -79,6 +80,7 @@ def test_simulate_fisheye_rig_command(tmp_path, monkeypatch):
 
 
 def test_capture_command_on_a_simulated_capture(tmp_path, monkeypatch):
+    require_scene_data("office")
     monkeypatch.setenv("ARLIGHT_CACHE", str(tmp_path / "cache"))
     capture = tmp_path / "cap"
     assert runner.invoke(app, ["simulate", "office", "--out", str(capture), "--frames", "3", "--resolution",
@@ -143,6 +145,7 @@ def test_capture_command_on_a_simulated_capture(tmp_path, monkeypatch):
 
 
 def test_dnfi_extract_command(tmp_path, monkeypatch):
+    require_scene_data("cornell")
     monkeypatch.setenv("ARLIGHT_CACHE", str(tmp_path / "cache"))
     result = runner.invoke(app, ["dnfi", "extract", "cornell", "--out", str(tmp_path / "dnfi"), "--frames", "2",
                                  "--resolution", "32", "--spp", "2", "--atlas", "64", "--vals", "4"])

@@ -23,6 +23,7 @@ from arlight.dnfi.light_model import LightModel
 from arlight.eval.simulated_client import simulated_client
 from arlight.world.builtin_scenes import builtin_scene
 from arlight.world.mobile_capture import pinhole_for
+from conftest import require_scene_data
 from reference_brdf import reference_brdf
 
 
@@ -65,6 +66,7 @@ def synthetic_model(count: int = 24, seed: int = 0) -> LightModel:
 
 @pytest.fixture(scope="module")
 def client():
+    require_scene_data("cornell")
     scene, base_dir = builtin_scene("cornell")
     camera = pinhole_for(96, 54, 60.0)
     renderer = ClientRenderer(*simulated_client(scene, base_dir, spp=2), camera, ClientSettings(tile=8, slices_per_frame=None,
@@ -372,6 +374,7 @@ def test_transparent_objects_blend_between_nothing_and_opaque():
 def test_glass_of_index_one_without_absorption_is_invisible_where_it_faces_the_camera():
     """With ior 1 nothing bends or reflects (Schlick's f vanishes facing the camera) and nothing
     is absorbed: eq. 5.12 gives the camera image back; a real glass does not."""
+    require_scene_data("cornell")
     scene, base_dir = builtin_scene("cornell")
     camera = pinhole_for(96, 54, 60.0)
     obj = scene.virtual_objects[0]

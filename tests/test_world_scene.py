@@ -3,11 +3,13 @@ import pytest
 from arlight.world.builtin_scenes import BUILTIN, builtin_scene, open_scene
 from arlight.world.mitsuba_scene import MitsubaSceneBuilder
 from arlight.world.scene import SceneError, load_scene, parse_scene, scene_to_toml
+from conftest import require_scene_data
 from world_fixtures import box_room
 
 
 @pytest.mark.parametrize("name", BUILTIN)
 def test_builtin_scenes_load_build_and_round_trip(name, tmp_path):
+    require_scene_data(name)
     scene, base = builtin_scene(name)
     assert scene.virtual_objects and scene.emitters
     path = tmp_path / f"{name}.toml"
