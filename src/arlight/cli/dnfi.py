@@ -12,6 +12,7 @@ from rich.console import Console
 from arlight.cli.options import resolution as parse_resolution
 from arlight.cli.progress import progress_bar
 from arlight.cli.rig_source import Dynamic, rig_from_source
+from arlight.cli.settings_options import settings_options
 from arlight.core.colour import linear_to_srgb, luminance
 from arlight.core.image_io import write_image
 from arlight.core.materials import MATERIAL_KINDS, ObjectMaterial
@@ -107,21 +108,20 @@ def camera_path(path: Path | None, renderer: ClientRenderer, frames: int) -> np.
 
 
 @app.command("render")
+@settings_options(ClientSettings, ("culling", "tile", "alpha"))
 def render_command(
     model: Path = typer.Argument(..., help="A LightModel stream (models.arlm from `arlight dnfi extract`)."),
     scene: str = typer.Option("cornell", help="The scene the model was extracted from (built-in name or TOML)."),
     camera_path_file: Path = typer.Option(None, "--camera-path", help="JSON list of 4x4 camera poses."),
     frames: int = typer.Option(8, min=1, help="Frames of the default approach animation."),
-    culling: str = typer.Option("occupancy", help=f"Light culling: {', '.join(STRATEGIES)}."),
     resolution: str = typer.Option("960x540", help="Client image WIDTHxHEIGHT."),
-    tile: int = typer.Option(16, min=8, max=32, help="Tile size in pixels."),
     material: str = typer.Option("lambert", help="Virtual objects' material: lambert, phong, metal or glass (thesis 5.4.6)."),
-    alpha: float = typer.Option(1.0, min=0.0, max=1.0,
-                                help="Virtual objects' opacity; below 1 they are forward-shaded and alpha-blended."),
     out: Path = typer.Option(..., "--out", help="Output folder (frames/, timing.json)."),
+    overrides: dict | None = None,
 ) -> None:
     """Render a client's augmented frames from a LightModel stream."""
     console = Console()
+    culling, tile, alpha = overrides["culling"], overrides["tile"], overrides["alpha"]
     try:
         if culling not in STRATEGIES:
             raise typer.BadParameter(f"{culling!r}: use {', '.join(STRATEGIES)}", param_hint="--culling")
@@ -134,8 +134,7 @@ def render_command(
         if material not in MATERIAL_KINDS:
             raise typer.BadParameter(f"{material!r}: use {', '.join(MATERIAL_KINDS)}", param_hint="--material")
         room, images = simulated_client(world, base_dir)
-        renderer = ClientRenderer(room, images, camera, ClientSettings(culling=culling, tile=tile, alpha=alpha,
-                                                                          material=ObjectMaterial(material)))
+        renderer = ClientRenderer(room, images, camera, ClientSettings(material=ObjectMaterial(material), **overrides))
         poses = camera_path(camera_path_file, renderer, frames)
         report = []
         with progress_bar(console, f"rendering ({culling} culling)", len(poses)) as advance:

@@ -34,7 +34,7 @@ def settings_options(cls: type, names: tuple[str, ...], keyword: str = "override
             flag = field.metadata.get("flag") or "--" + name.replace("_", "-")
             default = field.default if field.default is not dataclasses.MISSING else field.default_factory()
             option = typer.Option(default, flag, help=field.metadata.get("help", ""),
-                                  min=field.metadata.get("minimum"))
+                                  min=field.metadata.get("minimum"), max=field.metadata.get("maximum"))
             extra.append(inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=option,
                                            annotation=_cli_type(hints[name])))
         kept = [p for p in signature.parameters.values() if p.name != keyword]

@@ -9,7 +9,8 @@ from typing import Any
 
 
 def setting(default: Any = dataclasses.MISSING, help: str = "", *, flag: str | None = None,
-            minimum: float | None = None, default_factory: Any = dataclasses.MISSING) -> Any:
+            minimum: float | None = None, maximum: float | None = None,
+            default_factory: Any = dataclasses.MISSING) -> Any:
     """A dataclass field with ``default`` (or ``default_factory``) and its one-line ``help``.
 
     Args:
@@ -18,9 +19,10 @@ def setting(default: Any = dataclasses.MISSING, help: str = "", *, flag: str | N
         flag: the command-line spelling where it is not ``--field-name``, e.g.
             ``"--recover-lights/--keep-clipped-lights"`` for a boolean pair.
         minimum: the smallest value a command line may give (None: no bound).
+        maximum: the largest (None: no bound).
         default_factory: as :func:`dataclasses.field`'s, for mutable defaults.
     """
-    metadata = {"help": help, "flag": flag, "minimum": minimum}
+    metadata = {"help": help, "flag": flag, "minimum": minimum, "maximum": maximum}
     if default_factory is not dataclasses.MISSING:
         return dataclasses.field(default_factory=default_factory, metadata=metadata)
     return dataclasses.field(default=default, metadata=metadata)

@@ -40,9 +40,10 @@ class ClientSettings:
     culling: Strategy = setting("occupancy", "Light culling per tile: none, hemisphere, npc, occupancy or tll.")
     material: ObjectMaterial = setting(ObjectMaterial(), "The virtual objects' BRDF (its albedo comes from the room).")
     alpha: float = setting(1.0, "The objects' opacity; below 1 they are forward-shaded with the tiled light lists "
-                           "and alpha-blended over the real scene (thesis 6.3.4, 6.4.2), their shadows scaled by it.")
+                           "and alpha-blended over the real scene (thesis 6.3.4, 6.4.2), their shadows scaled by it.",
+                           minimum=0.0, maximum=1.0)
     layers: int = setting(4, "Transparent surfaces deep that the forward pass shades per pixel.")
-    tile: int = setting(16, "Pixels per tile side (8 to 32).")
+    tile: int = setting(16, "Pixels per tile side (8 to 32).", minimum=8, maximum=32)
     shadow_resolution: int = setting(128, "Texels per shadow-map side.")
     slices_per_frame: int | None = setting(1, "Shadow-map slices of each kind re-rendered per frame (None: all).")
     prt_resolution: int = setting(16, "Cube-map texels per side of the PRT precomputation.")
