@@ -137,8 +137,18 @@ class LightServer:
                             for c in range(3)])
 
     def update(self, images: list[np.ndarray], timestamp: float = 0.0) -> tuple[LightModel, AtlasFrame]:
-        """A LightModel from one HDR frame (H, W, 3) per camera (None: the camera has no new
-        frame and its last one stands), and the update's atlases."""
+        """One server update (thesis table 5.1): frames into the radiance atlas, the split at tau,
+        VALs from the direct part, SH of the indirect part at each object.
+
+        Args:
+            images: per camera, one HDR frame (H, W, 3) float, linear radiance in W/(sr m^2)
+                per channel, or None where the camera has no new frame (its last one stands).
+            timestamp: seconds, written into the model's header.
+
+        Returns:
+            The LightModel (VALs and per-object SH9), and the update's atlases (the radiance,
+            its direct part and the thresholds, kept on the device: :class:`AtlasFrame`).
+        """
         t, s = self.timer, self.settings
         with t.step("acquire_color"):
             frames = [None if image is None else np.ascontiguousarray(image, np.float32) for image in images]

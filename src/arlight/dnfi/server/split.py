@@ -61,7 +61,17 @@ def device_thresholds(intensity, tau: float) -> np.ndarray:
 
 
 def split_atlas(atlas: RadianceAtlas, tau: float = 0.9) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Direct and indirect radiance (K, 3) each, and the per-channel intensity thresholds (3,)."""
+    """Split the atlas's radiance into direct and indirect light (thesis 5.2.2, figure 5.7).
+
+    Args:
+        atlas: the radiance atlas (K texels).
+        tau: the share of the summed radiant intensity, per channel, that falls below the
+            threshold (the indirect part).
+
+    Returns:
+        direct, indirect: (K, 3) float32, radiance (they sum to the atlas's); thresholds: (3,),
+        the per-channel radiant intensity (W/sr) at which a texel counts as direct.
+    """
     intensity = atlas.intensity()
     thresholds = np.array([intensity_threshold(intensity[:, c], tau) for c in range(3)])
     direct = np.where(intensity >= thresholds[None, :], atlas.radiance, 0.0).astype(np.float32)

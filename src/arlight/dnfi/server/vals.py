@@ -186,7 +186,18 @@ class ValExtractor:
 
 def extract_vals(atlas: RadianceAtlas, direct: np.ndarray, settings: ValSettings = ValSettings(),
                  previous: np.ndarray | None = None, timer: StepTimer | None = None) -> tuple[LightModel, np.ndarray]:
-    """VALs of the direct radiance (K, 3) of ``atlas`` (see :meth:`ValExtractor.extract`)."""
+    """Virtual area lights of the direct radiance of the atlas (thesis 5.2.3, figure 5.8).
+
+    Args:
+        atlas: the radiance atlas (K texels).
+        direct: (K, 3) float32, the direct part of the texels' radiance (:func:`split_atlas`).
+        settings: sample count, clusters, iterations and the normal weight of the distance.
+        previous: (M, 3) the last update's cluster centres, to warm-start from (None: seeded anew).
+        timer: where the steps are timed.
+
+    Returns:
+        A LightModel holding the VALs (no SH yet), and the (M, 3) centres for the next update.
+    """
     intensity = atlas.intensity(direct)
     return ValExtractor(atlas, settings).extract(mi.Color3f(*[device_arrays.floats(intensity[:, c])
                                                                      for c in range(3)]), previous, timer)

@@ -42,8 +42,20 @@ class Reconstruction:
 def reconstruct(capture: Capture, settings: AcquisitionSettings = AcquisitionSettings(),
                 on_frame: Callable[[], None] | None = None,
                 on_result: Callable[[int, FrameResult, AcquisitionPipeline], None] | None = None) -> Reconstruction:
-    """Feed every readable frame of ``capture`` through the pipeline (corrupt frames are skipped
-    and counted in ``capture.skipped``)."""
+    """Run the acquisition pipeline (thesis table 7.1) over every readable frame of a capture.
+
+    Args:
+        capture: the frames in capture order; corrupt ones are skipped and counted in
+            ``capture.skipped``.
+        settings: G-buffer size, colour compensation, normals and the hash grid.
+        on_frame: called after each frame (a progress bar's advance).
+        on_result: called with (frame index, its result, the pipeline) after each frame.
+
+    Returns:
+        The reconstruction: the pipeline (its hash grid holds the HDR point cloud in frame 0's
+        colour space, its timer the steps), one result per decoded frame (its compensation
+        among them), each frame's milliseconds, and which frames had depth.
+    """
     pipeline = AcquisitionPipeline(capture.camera, settings)
     results, frame_ms, depth_frames = [], [], []
     for frame in capture.frames(on_frame=on_frame):

@@ -43,9 +43,18 @@ class PrimaryHits:
 
 
 class VirtualObject:
-    """mesh: in its own frame; placed at ``position`` (bottom centre of its box, metres), scaled,
-    rotated about its +y, which then points along the world's ``up``; volume_resolution: voxels
-    (X, Y, Z) of its solid voxelisation."""
+    """The virtual object to insert, placed in the room, with its material and solid voxelisation
+    (thesis section 7.4.2).
+
+    Args:
+        mesh: any triangle mesh, in its own frame (+y its up).
+        position: (3,) metres, where the bottom centre of its bounding box goes.
+        scale: uniform scale of the mesh.
+        rotate_y_deg: rotation about its own +y, degrees.
+        material: its BRDF (:class:`~arlight.core.materials.ObjectMaterial`).
+        volume_resolution: (X, Y, Z) voxels of its solid voxelisation.
+        up: (3,) the world's up direction, which the mesh's +y is turned to.
+    """
 
     def __init__(self, mesh: TriangleMesh, position, scale: float = 1.0, rotate_y_deg: float = 0.0,
                  material: ObjectMaterial = ObjectMaterial(), volume_resolution=(32, 32, 32),
