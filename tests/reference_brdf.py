@@ -18,6 +18,26 @@ from arlight.core.colour import luminance
 from arlight.core.materials import ObjectMaterial
 
 
+def pdf_cosine_hemisphere(directions: np.ndarray) -> np.ndarray:
+    """Solid-angle pdf of ``sampling.sample_cosine_hemisphere``: ``(N,)``, 0 below the horizon."""
+    return np.clip(np.asarray(directions, np.float64)[:, 2], 0.0, None) / np.pi
+
+
+def sample_blinn_phong_lobe(u: np.ndarray, exponent: float) -> np.ndarray:
+    """Directions (half vectors) distributed as the normalised lobe (n + 1) / (2 pi) cos^n(theta)."""
+    u = np.asarray(u, np.float64)
+    cos_theta = (1.0 - u[:, 0]) ** (1.0 / (exponent + 1.0))
+    phi = 2.0 * np.pi * u[:, 1]
+    sin_theta = np.sqrt(np.clip(1.0 - cos_theta * cos_theta, 0.0, None))
+    return np.stack([sin_theta * np.cos(phi), sin_theta * np.sin(phi), cos_theta], axis=1)
+
+
+def pdf_blinn_phong_lobe(directions: np.ndarray, exponent: float) -> np.ndarray:
+    """Solid-angle pdf of :func:`sample_blinn_phong_lobe`: ``(N,)``, 0 below the horizon."""
+    cos_theta = np.clip(np.asarray(directions, np.float64)[:, 2], 0.0, None)
+    return (exponent + 1.0) / (2.0 * np.pi) * cos_theta**exponent
+
+
 def _rgb(value) -> np.ndarray:
     return np.broadcast_to(np.asarray(value, np.float64), (3,)).copy()
 
@@ -42,14 +62,14 @@ def normalised_blinn_phong_distribution(h: np.ndarray, exponent: float) -> np.nd
 
 
 def _lobe_sample(u: np.ndarray, wo: np.ndarray, exponent: float) -> tuple[np.ndarray, np.ndarray]:
-    h = sampling.sample_blinn_phong_lobe(u, exponent)
+    h = sample_blinn_phong_lobe(u, exponent)
     return _reflect(wo, h), h
 
 
 def _lobe_pdf(wi: np.ndarray, wo: np.ndarray, exponent: float) -> np.ndarray:
     h = _half_vectors(wi, wo)
     cos_oh = np.maximum(np.abs(np.sum(wo * h, axis=1)), 1e-12)
-    return np.where(wi[:, 2] > 0, sampling.pdf_blinn_phong_lobe(h, exponent) / (4.0 * cos_oh), 0.0)
+    return np.where(wi[:, 2] > 0, pdf_blinn_phong_lobe(h, exponent) / (4.0 * cos_oh), 0.0)
 
 
 @dataclass(frozen=True)
@@ -63,10 +83,10 @@ class Lambert:
 
     def sample(self, u: np.ndarray, wo: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         wi = sampling.sample_cosine_hemisphere(u)
-        return wi, sampling.pdf_cosine_hemisphere(wi)
+        return wi, pdf_cosine_hemisphere(wi)
 
     def pdf(self, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
-        return sampling.pdf_cosine_hemisphere(wi)
+        return pdf_cosine_hemisphere(wi)
 
 
 @dataclass(frozen=True)
@@ -103,7 +123,7 @@ class BlinnPhong:
 
     def pdf(self, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
         p = self._diffuse_probability
-        return p * sampling.pdf_cosine_hemisphere(wi) + (1.0 - p) * _lobe_pdf(wi, wo, self.exponent)
+        return p * pdf_cosine_hemisphere(wi) + (1.0 - p) * _lobe_pdf(wi, wo, self.exponent)
 
 
 def rescaled_schlick_fresnel(cos_theta: np.ndarray, eta: np.ndarray, k: np.ndarray) -> np.ndarray:

@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+import reference_brdf
 from arlight.core import sampling
 
 
@@ -40,10 +41,10 @@ def histogram_against_pdf(directions, pdf, bins=12):
 def test_hemisphere_warps_follow_their_pdfs(rng, exponent):
     u = rng.uniform(size=(200_000, 2))
     if exponent is None:
-        directions, pdf = sampling.sample_cosine_hemisphere(u), sampling.pdf_cosine_hemisphere
+        directions, pdf = sampling.sample_cosine_hemisphere(u), reference_brdf.pdf_cosine_hemisphere
     else:
-        directions = sampling.sample_blinn_phong_lobe(u, exponent)
-        pdf = lambda d: sampling.pdf_blinn_phong_lobe(d, exponent)  # noqa: E731
+        directions = reference_brdf.sample_blinn_phong_lobe(u, exponent)
+        pdf = lambda d: reference_brdf.pdf_blinn_phong_lobe(d, exponent)  # noqa: E731
     np.testing.assert_allclose(np.linalg.norm(directions, axis=1), 1, atol=1e-12)
     counts, expected = histogram_against_pdf(directions, pdf)
     np.testing.assert_allclose(expected.sum(), 1, atol=2e-3)  # the pdf integrates to one

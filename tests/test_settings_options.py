@@ -3,13 +3,14 @@ spellings come from the dataclass, and the command receives the parsed values.""
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import typer
 from typer.testing import CliRunner
 
 from arlight.cli.settings_options import settings_options
-from arlight.core.settings import help_of, setting
+from arlight.core.settings import setting
 from arlight.nei.augment.augmenter import AugmentSettings
 
 
@@ -49,4 +50,5 @@ def test_options_override_and_flags_keep_their_spelling():
 def test_help_lists_each_fields_help():
     output = CliRunner().invoke(toy_app({}), ["--help"], env={"COLUMNS": "200"}).output
     assert "Rays per pixel." in output and "--recover" in output and "--keep" in output
-    assert help_of(AugmentSettings, "light_samples").startswith("Shadow rays per pixel")
+    help_texts = {f.name: f.metadata["help"] for f in dataclasses.fields(AugmentSettings)}
+    assert all(help_texts.values()) and help_texts["light_samples"].startswith("Shadow rays per pixel")

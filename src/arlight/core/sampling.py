@@ -91,23 +91,6 @@ def sample_cosine_hemisphere(u: np.ndarray) -> np.ndarray:
     return _spherical(np.sqrt(1.0 - u[:, 0]), 2.0 * np.pi * u[:, 1])
 
 
-def pdf_cosine_hemisphere(directions: np.ndarray) -> np.ndarray:
-    """Solid-angle pdf of :func:`sample_cosine_hemisphere`: ``(N,)``, 0 below the horizon."""
-    return np.clip(np.asarray(directions, np.float64)[:, 2], 0.0, None) / np.pi
-
-
-def sample_blinn_phong_lobe(u: np.ndarray, exponent: float) -> np.ndarray:
-    """Directions (half vectors) distributed as the normalised lobe (n + 1) / (2 pi) cos^n(theta)."""
-    u = np.asarray(u, np.float64)
-    return _spherical((1.0 - u[:, 0]) ** (1.0 / (exponent + 1.0)), 2.0 * np.pi * u[:, 1])
-
-
-def pdf_blinn_phong_lobe(directions: np.ndarray, exponent: float) -> np.ndarray:
-    """Solid-angle pdf of :func:`sample_blinn_phong_lobe`: ``(N,)``, 0 below the horizon."""
-    cos_theta = np.clip(np.asarray(directions, np.float64)[:, 2], 0.0, None)
-    return (exponent + 1.0) / (2.0 * np.pi) * cos_theta**exponent
-
-
 class ImageDistribution:
     """Piecewise-constant 2D distribution over an image, sampled by inverse CDFs (marginal rows,
     conditional columns), as used to importance-sample a radiance atlas or an environment map.

@@ -27,7 +27,3 @@ def setting(default: Any = dataclasses.MISSING, help: str = "", *, flag: str | N
         return dataclasses.field(default_factory=default_factory, metadata=metadata)
     return dataclasses.field(default=default, metadata=metadata)
 
-
-def help_of(cls: type, name: str) -> str:
-    """The help text of settings field ``name`` of dataclass ``cls``."""
-    return {f.name: f for f in dataclasses.fields(cls)}[name].metadata.get("help", "")
