@@ -1,3 +1,4 @@
+import av
 import cv2
 import numpy as np
 import pytest
@@ -112,6 +113,8 @@ def test_capture_command_on_a_simulated_capture(tmp_path, monkeypatch):
         assert (out / name).is_file(), name
     augment_timing = json.loads((out / "timing.json").read_text())
     assert augment_timing["frames"] == 2 and augment_timing["steps_ms"]["render_object"] > 0
+    with av.open(str(out / "augmented.mp4")) as video:  # H.264, which browsers play
+        assert video.streams.video[0].codec_context.name == "h264" and video.streams.video[0].frames == 2
     recovered = augment_timing["settings"]["recovered_lights"]
     assert {"lights", "fit_points", "patches"} <= set(recovered)
     gloss = augment_timing["settings"]["surface_gloss"]

@@ -16,13 +16,13 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from arlight.core.colour import linear_to_srgb, luminance
-from arlight.core.image_io import write_image
+from arlight.core.image_io import read_image, write_image
 from arlight.core.pointcloud_io import PointCloud, read_ply
 from arlight.core.timing import StepTimer
+from arlight.core.video import write_mp4
 from arlight.nei.augment.augmenter import FRAME_STEPS, AugmentedFrame
 
 
@@ -90,14 +90,7 @@ class AugmentWriter:
 
     def close(self, timer: StepTimer, settings: dict) -> dict:
         """Write ``augmented.mp4`` and ``timing.json``; returns the timing figures."""
-        if self.frames:
-            first = cv2.imread(str(self.frames[0]))
-            height, width = first.shape[:2]
-            video = cv2.VideoWriter(str(self.out / "augmented.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), self.fps,
-                                    (width, height))
-            for path in self.frames:
-                video.write(cv2.imread(str(path)))
-            video.release()
+        write_mp4(self.out / "augmented.mp4", (read_image(path) for path in self.frames), self.fps)
         figures = {**timing_figures(timer), "frames": len(self.frames), "settings": settings}
         (self.out / "timing.json").write_text(json.dumps(figures, indent=1))
         return figures
