@@ -1,3 +1,5 @@
+import json
+
 import av
 import cv2
 import numpy as np
@@ -89,7 +91,6 @@ def test_capture_command_on_a_simulated_capture(tmp_path, monkeypatch):
     recon = tmp_path / "recon"
     result = runner.invoke(app, ["capture", str(capture), "--out", str(recon), "--gbuffer", "64x36", "--corrected"])
     assert result.exit_code == 0, result.output
-    import json
 
     from arlight.core.pointcloud_io import read_ply
 
@@ -162,7 +163,6 @@ def test_dnfi_extract_command(tmp_path, monkeypatch):
                                  "--resolution", "64x36", "--frames", "2", "--tile", "8", "--out", str(rendered)])
     assert result.exit_code == 0, result.output
     assert (rendered / "frames" / "000001.png").is_file() and (rendered / "frames" / "000000.exr").is_file()
-    import json
 
     timing = json.loads((rendered / "timing.json").read_text())
     assert timing["frames"][0]["coverage"] < timing["frames"][1]["coverage"]  # the camera approaches
@@ -215,3 +215,21 @@ def test_index_ranges_give_back_the_frame_numbers_they_were_made_from():
         text = index_ranges(numbers)
         assert indices(text) == numbers
         assert len(text.split(",")) == 1 + int(np.sum(np.diff(numbers) > 1))  # one entry per run
+
+
+def test_bad_inputs_end_in_one_line_naming_the_file(tmp_path):
+    """A nerfstudio frame that is not an object, and an output folder that cannot be written, are
+    clear errors before any work, not tracebacks."""
+    dataset = tmp_path / "ns"
+    dataset.mkdir()
+    (dataset / "transforms.json").write_text(json.dumps({"fl_x": 50, "cx": 32, "cy": 24, "w": 64, "h": 48,
+                                                         "frames": [1]}))
+    result = runner.invoke(app, ["capture", str(dataset), "--out", str(tmp_path / "recon")])
+    assert result.exit_code == 1 and "frames[0] is int 1" in result.output and result.exception.__class__ is SystemExit
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    for command in (["capture", str(dataset)], ["augment", str(dataset), "--at", "0,0,0"],
+                    ["dnfi", "extract", "cornell"]):
+        result = runner.invoke(app, [*command, "--out", str(blocker / "sub")])
+        assert result.exit_code == 2 and "cannot write there" in result.output, (command, result.output)
+        assert isinstance(result.exception, SystemExit)

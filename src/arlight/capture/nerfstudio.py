@@ -47,6 +47,9 @@ def read_nerfstudio(path: str | Path) -> Capture:
     sources = []
     for position, frame in enumerate(frames):
         where = f"{index_path}: frames[{position}]"
+        if not isinstance(frame, dict):
+            raise CaptureError(f"{where} is {type(frame).__name__} {frame!r}, not an object with file_path and "
+                               "transform_matrix")
         if "file_path" not in frame or "transform_matrix" not in frame:
             raise CaptureError(f"{where} lacks file_path or transform_matrix")
         camera = _camera(frame, top, where)

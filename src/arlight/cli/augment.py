@@ -9,7 +9,7 @@ import typer
 from rich.console import Console
 
 from arlight.capture import CaptureError, open_capture
-from arlight.cli.options import index_ranges, indices, vector3
+from arlight.cli.options import index_ranges, indices, vector3, writable_folder
 from arlight.cli.progress import progress_bars
 from arlight.cli.settings_options import settings_options
 from arlight.core.materials import ObjectMaterial
@@ -45,6 +45,7 @@ def augment(
 ) -> None:
     """Write augmented PNG frames, an MP4, the difference images and the timing table."""
     console = Console()
+    writable_folder(out)
     try:
         method = overrides["method"]
         if method not in METHODS:

@@ -9,6 +9,7 @@ from rich.console import Console
 
 from arlight.capture import CaptureError, open_capture
 from arlight.cli.options import resolution as parse_resolution
+from arlight.cli.options import writable_folder
 from arlight.cli.progress import progress_bar
 from arlight.nei.acquisition.pipeline import AcquisitionSettings
 from arlight.nei.acquisition.reconstruction import corrected_frame_writer, reconstruct, write_reconstruction
@@ -23,6 +24,7 @@ def capture(
 ) -> None:
     """Run the acquisition pipeline over INPUT and write points.ply, compensation.json, timing.json."""
     console = Console()
+    writable_folder(out)
     try:
         cap = open_capture(input, format)
         size = (320, round(320 * cap.camera.height / cap.camera.width)) if gbuffer == "auto" else \
@@ -31,10 +33,10 @@ def capture(
         with progress_bar(console, "capturing the environment", len(cap)) as advance:
             result = reconstruct(cap, settings, on_frame=advance,
                                  on_result=corrected_frame_writer(out) if corrected else None)
-    except CaptureError as error:
+        cloud = write_reconstruction(result, out, cap)
+    except (CaptureError, OSError) as error:
         console.print(f"[red]error:[/red] {error}")
         raise typer.Exit(1) from error
-    cloud = write_reconstruction(result, out, cap)
     console.print(result.timer.table("acquisition (thesis table 7.1)"))
     statuses = [r.compensation.status for r in result.results]
     console.print(f"{len(result.pipeline.grid)} environment samples; frames ok {statuses.count('ok')}, "

@@ -19,6 +19,7 @@ import typer
 from rich.console import Console
 
 from arlight.cli.options import resolution as parse_resolution
+from arlight.cli.options import writable_folder
 from arlight.cli.progress import progress_bars
 from arlight.core import backend
 from arlight.core.image_io import write_image
@@ -47,6 +48,7 @@ def demo(
 ) -> None:
     """Simulate, capture and augment the built-in office; write frames, a video and a report."""
     console = Console()
+    writable_folder(out)
     try:
         console.print(f"[bold]arlight demo[/bold] on the built-in office, backend {backend.variant()}")
     except backend.BackendError as error:

@@ -10,6 +10,7 @@ import typer
 from rich.console import Console
 
 from arlight.cli.options import resolution as parse_resolution
+from arlight.cli.options import writable_folder
 from arlight.cli.progress import progress_bar
 from arlight.cli.rig_source import Dynamic, rig_from_source
 from arlight.cli.settings_options import settings_options
@@ -45,6 +46,7 @@ def extract_command(
 ) -> None:
     """Extract the light model (VALs and SH) of every time step and write the stream."""
     console = Console()
+    writable_folder(out)
     try:
         recording = rig_from_source(console, source, out, frames, resolution, spp, dynamic)
         settings = ServerSettings(atlas=atlas, tau=tau, vals=ValSettings(clusters=vals))
@@ -121,6 +123,7 @@ def render_command(
 ) -> None:
     """Render a client's augmented frames from a LightModel stream."""
     console = Console()
+    writable_folder(out)
     culling, tile, alpha = overrides["culling"], overrides["tile"], overrides["alpha"]
     try:
         if culling not in STRATEGIES:

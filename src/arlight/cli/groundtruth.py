@@ -10,7 +10,7 @@ import typer
 from rich.console import Console
 
 from arlight.capture import CaptureError, open_capture
-from arlight.cli.options import indices, vector3
+from arlight.cli.options import indices, vector3, writable_folder
 from arlight.cli.progress import progress_bar
 from arlight.core.colour import linear_to_srgb
 from arlight.core.image_io import write_image
@@ -33,6 +33,7 @@ def groundtruth(
 ) -> None:
     """Render L_r, L_r+v, the object mask, the difference and the augmented frame for each frame."""
     console = Console()
+    writable_folder(out)
     try:
         cap = open_capture(capture)
         truth = SimulationTruth.read(capture)

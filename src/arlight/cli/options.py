@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import typer
 
 
@@ -51,3 +54,16 @@ def index_ranges(numbers: list[int]) -> str:
         else:
             runs.append([number])
     return ",".join(str(run[0]) if len(run) == 1 else f"{run[0]}-{run[-1]}" for run in runs)
+
+
+def writable_folder(path: Path, option: str = "--out") -> Path:
+    """Create ``path`` (with its parents) and check that a file can be written in it, before any
+    long work whose results would go there; a usage error naming the folder otherwise."""
+    probe = Path(path) / f".arlight-write-test-{os.getpid()}"
+    try:
+        Path(path).mkdir(parents=True, exist_ok=True)
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as error:
+        raise typer.BadParameter(f"{path}: cannot write there ({error.strerror or error})", param_hint=option) from error
+    return Path(path)

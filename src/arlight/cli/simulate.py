@@ -10,6 +10,7 @@ import typer
 from rich.console import Console
 
 from arlight.cli.options import resolution as parse_resolution
+from arlight.cli.options import writable_folder
 from arlight.cli.progress import progress_bar
 from arlight.cli.rig_source import Dynamic, dynamic_light
 from arlight.world.builtin_scenes import open_scene
@@ -46,6 +47,7 @@ def simulate(
 ) -> None:
     """Render a simulated capture of SCENE and write it with its ground truth."""
     console = Console()
+    writable_folder(out)
     try:
         description, base_dir = open_scene(scene)
         width, height = parse_resolution(resolution)
