@@ -8,7 +8,10 @@ from pathlib import Path
 from arlight.capture.arlight_format import INDEX, read_arlight
 from arlight.capture.frame import Capture, CaptureError
 from arlight.capture.nerfstudio import read_nerfstudio
+from arlight.capture.record3d import looks_like_record3d, read_record3d
+from arlight.capture.scannet import looks_like_scannet, read_scannet
 from arlight.capture.sevenscenes import looks_like_7scenes, read_7scenes
+from arlight.capture.stray_scanner import looks_like_stray_scanner, read_stray_scanner
 from arlight.capture.tum import looks_like_tum, read_tum
 
 FORMATS: dict[str, Callable[[Path], Capture]] = {
@@ -16,6 +19,9 @@ FORMATS: dict[str, Callable[[Path], Capture]] = {
     "tum": read_tum,
     "7scenes": read_7scenes,
     "nerfstudio": read_nerfstudio,
+    "scannet": read_scannet,
+    "stray": read_stray_scanner,
+    "record3d": read_record3d,
 }
 
 
@@ -37,8 +43,16 @@ def detect_format(path: Path) -> str:
         return "tum"
     if looks_like_7scenes(path):
         return "7scenes"
+    if looks_like_stray_scanner(path):
+        return "stray"
+    if looks_like_record3d(path):
+        return "record3d"
+    if looks_like_scannet(path):
+        return "scannet"
     raise CaptureError(f"{path}: no capture format recognised (expected {INDEX}, transforms.json, "
-                       "TUM's rgb.txt/depth.txt or 7-Scenes frame-*.pose.txt)")
+                       "TUM's rgb.txt/depth.txt, 7-Scenes frame-*.pose.txt (or a folder of them), Stray "
+                       "Scanner's odometry.csv and rgb.mp4, Record3D's metadata.json and rgb/, or ScanNet's "
+                       "color/, pose/ and intrinsic/)")
 
 
 def open_capture(path: str | Path, format: str = "auto") -> Capture:

@@ -7,6 +7,7 @@ warning and counts them in :attr:`Capture.skipped`; a capture with no usable fra
 
 from __future__ import annotations
 
+import functools
 import logging
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -14,9 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
+from arlight.capture.depth import DepthError, read_confidence, read_depth, resample_depth
 from arlight.core.cameras import PinholeCamera
-from arlight.core.image_io import ImageError, image_size, read_image, read_raw
+from arlight.core.image_io import ImageError, image_size, read_image
 from arlight.core.pose import is_rigid
+from arlight.core.video import VideoFrames
 
 log = logging.getLogger(__name__)
 
@@ -66,8 +69,21 @@ class Frame:
 class FrameSource:
     """What a reader knows about one frame before decoding it.
 
-    pose: (4, 4) world_from_camera, or the path of a text file holding it (7-Scenes).
-    depth_scale: metres per stored unit of a depth PNG. invalid_depth: stored values meaning "no depth".
+    Attributes:
+        index, timestamp: the frame's number in the capture's own numbering, and seconds.
+        colour_path: its colour image, or the video holding it (with ``colour_frame``).
+        camera: the colour camera.
+        pose: (4, 4) world_from_camera, or the path of a text file holding it (7-Scenes, ScanNet).
+        depth_path: a depth map (:func:`arlight.capture.depth.read_depth`), or None.
+        depth_scale: metres per stored integer unit of the depth map.
+        sparse_depth_path: an (N, 3) ``.npy`` of sparse depth samples, or None.
+        invalid_depth: stored integers meaning "no depth".
+        depth_camera: the depth map's camera where it is not the colour camera at the colour
+            size (None: the colour camera, scaled to the depth map's size if that differs);
+            registered to the colour camera, so depth is resampled into it.
+        confidence_path: a per-pixel confidence map at the depth map's size, or None.
+        min_confidence: depth whose confidence is below this is dropped.
+        colour_frame: the frame's index in the video ``colour_path`` (None: an image file).
     """
 
     index: int
@@ -79,6 +95,10 @@ class FrameSource:
     depth_scale: float = 1e-3
     sparse_depth_path: Path | None = None
     invalid_depth: tuple[int, ...] = (0,)
+    depth_camera: PinholeCamera | None = None
+    confidence_path: Path | None = None
+    min_confidence: int = 0
+    colour_frame: int | None = None
 
     def load_pose(self) -> np.ndarray:
         """The 4x4 pose, read from its file if need be; FrameError if missing, non-finite or not rigid."""
@@ -102,8 +122,9 @@ class FrameSource:
         """Decode colour, depth and pose; raises FrameError naming the file that is wrong."""
         pose = self.load_pose()
         try:
-            colour = read_image(self.colour_path)
-        except ImageError as error:
+            colour = (read_image(self.colour_path) if self.colour_frame is None
+                      else _video(self.colour_path).frame(self.colour_frame))
+        except (ImageError, ValueError) as error:
             raise FrameError(str(error)) from error
         if colour.shape[2] not in (3, 4):
             raise FrameError(f"{self.colour_path}: expected a colour image, got {colour.shape[2]} channel(s)")
@@ -112,23 +133,30 @@ class FrameSource:
         if colour.shape[:2] != expected:
             raise FrameError(f"{self.colour_path}: image is {colour.shape[1]}x{colour.shape[0]}, "
                              f"the camera is {expected[1]}x{expected[0]}")
+        name = self.colour_path.name if self.colour_frame is None else f"{self.colour_path.name}#{self.colour_frame}"
         return Frame(self.index, self.timestamp, colour, pose, self.camera,
-                     depth=self._load_dense_depth(expected), sparse_depth=self._load_sparse_depth(),
-                     name=self.colour_path.name)
+                     depth=self._load_dense_depth(expected), sparse_depth=self._load_sparse_depth(), name=name)
 
     def _load_dense_depth(self, expected: tuple[int, int]) -> np.ndarray | None:
         if self.depth_path is None:
             return None
         try:
-            raw = read_raw(self.depth_path)
-        except ImageError as error:
+            depth = read_depth(self.depth_path, self.depth_scale, self.invalid_depth)
+            if self.confidence_path is not None:
+                confidence = read_confidence(self.confidence_path)
+                if confidence.shape != depth.shape:
+                    raise FrameError(f"{self.confidence_path}: confidence map is {confidence.shape[1]}x"
+                                     f"{confidence.shape[0]}, its depth map {depth.shape[1]}x{depth.shape[0]}")
+                depth[confidence < self.min_confidence] = 0.0
+        except DepthError as error:
             raise FrameError(str(error)) from error
-        if raw.ndim != 2 or raw.shape != expected:
-            raise FrameError(f"{self.depth_path}: depth image has shape {raw.shape}, expected {expected}")
-        depth = raw.astype(np.float32) * np.float32(self.depth_scale)
-        invalid = np.isin(raw, self.invalid_depth) | ~np.isfinite(depth) | (depth < 0)
-        depth[invalid] = 0.0
-        return depth
+        if self.depth_camera is None and depth.shape == expected:
+            return depth
+        camera = self.depth_camera or self.camera.scaled(depth.shape[1], depth.shape[0])
+        if depth.shape != (camera.height, camera.width):
+            raise FrameError(f"{self.depth_path}: depth image is {depth.shape[1]}x{depth.shape[0]}, its camera "
+                             f"{camera.width}x{camera.height}")
+        return resample_depth(depth, camera, self.camera)
 
     def _load_sparse_depth(self) -> np.ndarray | None:
         if self.sparse_depth_path is None:
@@ -215,6 +243,12 @@ class Capture(Sequence[Frame]):
         reasons = "; ".join(reason for _, reason in self.skipped[:3])
         more = f" (and {len(self.skipped) - 3} more)" if len(self.skipped) > 3 else ""
         return f"skipped {len(self.skipped)} of {len(self)} frames: {reasons}{more}"
+
+
+@functools.lru_cache(maxsize=4)
+def _video(path: Path) -> VideoFrames:
+    """One decoder per video file, kept while frames are read from it in order."""
+    return VideoFrames(path)
 
 
 def camera_at_image_size(nominal: PinholeCamera, first_image: Path, notes: list[str]) -> PinholeCamera:

@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 from rich.console import Console
 
-from arlight.capture import CaptureError, open_capture
+from arlight.capture import FORMATS, CaptureError, open_capture
 from arlight.cli.options import resolution as parse_resolution
 from arlight.cli.options import writable_folder
 from arlight.cli.progress import progress_bar
@@ -18,7 +18,7 @@ from arlight.nei.acquisition.reconstruction import corrected_frame_writer, recon
 def capture(
     input: Path = typer.Argument(..., help="Capture folder (or transforms.json / capture.json)."),
     out: Path = typer.Option(..., "--out", help="Reconstruction folder."),
-    format: str = typer.Option("auto", help="auto, arlight, tum, 7scenes or nerfstudio."),
+    format: str = typer.Option("auto", help=f"auto, or one of {', '.join(FORMATS)}."),
     gbuffer: str = typer.Option("auto", help="G-buffer WIDTHxHEIGHT; auto: 320 wide, the camera's aspect."),
     corrected: bool = typer.Option(False, help="Also write the compensated HDR frames (EXR)."),
 ) -> None:

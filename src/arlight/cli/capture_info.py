@@ -10,13 +10,13 @@ from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
 
-from arlight.capture import CaptureError, open_capture
+from arlight.capture import FORMATS, CaptureError, open_capture
 from arlight.capture.frame import path_length
 
 
 def capture_info(
     input: Path = typer.Argument(..., help="Capture folder (or transforms.json / capture.json)."),
-    format: str = typer.Option("auto", help="auto, arlight, tum, 7scenes or nerfstudio."),
+    format: str = typer.Option("auto", help=f"auto, or one of {', '.join(FORMATS)}."),
 ) -> None:
     """Report format, frame count, resolution, intrinsics, depth coverage and camera path length.
 

@@ -58,3 +58,47 @@ def _to_uint8(frame: np.ndarray) -> np.ndarray:
     if image.dtype != np.uint8:
         image = np.round(np.clip(image, 0.0, 1.0) * 255.0).astype(np.uint8)
     return np.ascontiguousarray(image)
+
+
+class VideoFrames:
+    """Frames of a video file, decoded on demand (PyAV): reading them in order decodes the file
+    once; going back restarts the decoder.
+
+    Args:
+        path: the video (any container and codec FFmpeg reads, e.g. a phone's H.264 or HEVC MP4).
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self._container, self._frames, self._next = None, None, 0
+
+    def frame(self, index: int) -> np.ndarray:
+        """Frame ``index`` (0-based, in decoding order): (H, W, 3) float32 sRGB values in [0, 1];
+        ValueError naming the file if it cannot be decoded or has fewer frames."""
+        if self._frames is None or index < self._next:
+            self._restart()
+        try:
+            while True:
+                image = next(self._frames)
+                self._next += 1
+                if self._next - 1 == index:
+                    return image.to_ndarray(format="rgb24").astype(np.float32) / 255.0
+        except StopIteration:
+            raise ValueError(f"{self.path}: has {self._next} frames, frame {index} asked for") from None
+        except av.FFmpegError as error:
+            raise ValueError(f"{self.path}: cannot decode frame {index} ({error})") from error
+
+    def _restart(self) -> None:
+        self.close()
+        try:
+            self._container = av.open(str(self.path))
+            self._frames = self._container.decode(video=0)
+        except (av.FFmpegError, OSError) as error:
+            raise ValueError(f"{self.path}: cannot open video ({error})") from error
+        self._next = 0
+
+    def close(self) -> None:
+        """Release the decoder (reopened by the next :meth:`frame`)."""
+        if self._container is not None:
+            self._container.close()
+        self._container, self._frames = None, None
