@@ -233,3 +233,23 @@ def test_bad_inputs_end_in_one_line_naming_the_file(tmp_path):
         result = runner.invoke(app, [*command, "--out", str(blocker / "sub")])
         assert result.exit_code == 2 and "cannot write there" in result.output, (command, result.output)
         assert isinstance(result.exception, SystemExit)
+
+
+def test_a_capture_without_depth_is_warned_about_and_refused_by_augment(tmp_path):
+    """Frames without depth give no environment samples: `capture` says so, `augment` refuses."""
+    from arlight.core.image_io import write_image
+
+    (tmp_path / "images").mkdir()
+    frames = []
+    for i in range(2):
+        write_image(tmp_path / "images" / f"{i}.png", np.full((24, 32, 3), 0.5, np.float32))
+        pose = np.eye(4)
+        pose[0, 3] = 0.1 * i
+        frames.append({"file_path": f"images/{i}.png", "transform_matrix": pose.tolist()})
+    (tmp_path / "transforms.json").write_text(json.dumps({"fl_x": 30, "cx": 15.5, "cy": 11.5, "w": 32, "h": 24,
+                                                          "frames": frames}))
+    recon = tmp_path / "recon"
+    result = runner.invoke(app, ["capture", str(tmp_path), "--out", str(recon)], env={"COLUMNS": "200"})
+    assert result.exit_code == 0 and "only 0 environment samples (0 of 2 frames had depth)" in result.output
+    result = runner.invoke(app, ["augment", str(recon), "--at", "0,0,0", "--out", str(tmp_path / "aug")])
+    assert result.exit_code == 1 and "holds no environment samples" in result.output

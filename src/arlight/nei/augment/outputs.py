@@ -54,7 +54,8 @@ def read_reconstruction(folder: Path) -> StoredReconstruction:
         raise ReconstructionError(f"{index}: not a reconstruction index ({error})") from error
     cloud = read_ply(folder / "points.ply")
     if len(cloud) == 0:
-        raise ReconstructionError(f"{folder / 'points.ply'}: holds no environment samples")
+        raise ReconstructionError(f"{folder / 'points.ply'}: holds no environment samples (did the capture have "
+                                  "depth? `arlight capture-info` shows its depth coverage)")
     return StoredReconstruction(cloud, capture, meta.get("format", "auto"), gbuffer, folder)
 
 
