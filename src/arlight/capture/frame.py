@@ -177,7 +177,8 @@ class Capture(Sequence[Frame]):
     format: reader name (``arlight``, ``tum``, ``7scenes``, ``nerfstudio``). root: its folder.
     sources: one :class:`FrameSource` per frame. notes: what the reader dropped while indexing
     (e.g. TUM frames with no pose), as text. skipped: (index, reason) for every frame that
-    failed to decode during iteration.
+    failed to decode during iteration. up: (3,) the world's up direction where the format
+    records gravity (ARKit's y-up world), None where it does not.
     """
 
     format: str
@@ -185,6 +186,7 @@ class Capture(Sequence[Frame]):
     sources: list[FrameSource]
     notes: list[str] = field(default_factory=list)
     skipped: list[tuple[int, str]] = field(default_factory=list)
+    up: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
         if not self.sources:

@@ -22,6 +22,8 @@ from arlight.core.pose import opencv_from_opengl, quaternion_to_matrix
 
 MIN_CONFIDENCE = 2
 """The lowest confidence whose depth is kept (Record3D's "high")."""
+GRAVITY_UP = (0.0, 1.0, 0.0)
+"""ARKit's world is gravity-aligned with +y up."""
 
 
 def looks_like_record3d(root: Path) -> bool:
@@ -61,4 +63,4 @@ def read_record3d(root: str | Path) -> Capture:
                                    depth_path=depth if depth.is_file() else None, depth_scale=1.0,
                                    confidence_path=confidence if depth.is_file() and confidence.is_file() else None,
                                    min_confidence=MIN_CONFIDENCE))
-    return Capture("record3d", root, sources, notes)
+    return Capture("record3d", root, sources, notes, up=GRAVITY_UP)

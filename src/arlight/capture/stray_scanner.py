@@ -78,4 +78,4 @@ def read_stray_scanner(root: str | Path) -> Capture:
                                    depth_path=depth if depth.is_file() else None, depth_scale=1e-3,
                                    confidence_path=confidence if depth.is_file() and confidence.is_file() else None,
                                    min_confidence=MIN_CONFIDENCE, colour_frame=number))
-    return Capture("stray", root, sources, notes)
+    return Capture("stray", root, sources, notes, up=GRAVITY_UP)

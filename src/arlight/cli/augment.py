@@ -18,6 +18,7 @@ from arlight.core.pointcloud_io import PointCloudError
 from arlight.nei.acquisition.pipeline import AcquisitionSettings
 from arlight.nei.augment.augmenter import METHODS, AugmentSettings
 from arlight.nei.augment.outputs import ReconstructionError, read_reconstruction
+from arlight.nei.augment.placement import choose_placement
 from arlight.nei.augment.quality import PRESETS, preset
 from arlight.nei.augment.run import augment_capture, requested_frames
 from arlight.nei.lights.surface_gloss import GlossSettings, spaced_sources
@@ -31,10 +32,13 @@ def augment(
     recon: Path = typer.Argument(..., help="Reconstruction folder written by `arlight capture`."),
     object: str = typer.Option("shared:meshes/bun_zipper_res2.ply", "--object",
                                help="Mesh (OBJ, PLY, STL, glTF/GLB), shared:REL, or builtin:object."),
-    at: str = typer.Option(..., "--at", help="X,Y,Z metres: where the bottom centre of the object goes."),
+    at: str = typer.Option(None, "--at", help="X,Y,Z metres: where the bottom centre of the object goes."),
+    place: str = typer.Option(None, "--place", help="auto: on the largest upward-facing surface the first frame "
+                              "sees; FRAME:U,V: on the surface seen at pixel (U, V) of that frame, along its normal."),
     scale: float = typer.Option(1.0, min=1e-6, help="Uniform scale of the mesh."),
     rotate_y: float = typer.Option(0.0, "--rotate-y", help="Rotation about the object's up axis, degrees."),
-    up: str = typer.Option("0,1,0", help="X,Y,Z: the capture's up direction (7-Scenes: 0,-1,0)."),
+    up: str = typer.Option(None, help="X,Y,Z: the capture's up direction (default: the format's gravity, or "
+                           "found from the reconstruction's horizontal surfaces and the cameras)."),
     quality: str = typer.Option("med", help=f"Preset of thesis section 7.6.4: {', '.join(PRESETS)}."),
     material: str = typer.Option("lambert", help="Object material: lambert, phong or metal."),
     albedo: str = typer.Option("0.7,0.7,0.7", help="R,G,B diffuse albedo of the object."),
@@ -57,9 +61,14 @@ def augment(
         stored = read_reconstruction(recon)
         if capture is not None:
             stored.capture = capture
+        source = open_capture(stored.capture, stored.format)
+        placement = choose_placement(stored.cloud, source, vector3(at) if at else None, place,
+                                     vector3(up) if up else None)
+        console.print(f"placed at {_xyz(placement.position)}, up {_xyz(placement.up)}, scale {scale:g} ({placement.how}; "
+                      f"repeat with --at={_xyz(placement.position)} --up={_xyz(placement.up)})")
         mesh = load_scene_mesh(object, Path.cwd())
-        obj = VirtualObject(mesh, vector3(at), scale, rotate_y, ObjectMaterial(material, vector3(albedo)),
-                            chosen.object_volume, vector3(up))
+        obj = VirtualObject(mesh, placement.position, scale, rotate_y, ObjectMaterial(material, vector3(albedo)),
+                            chosen.object_volume, placement.up)
         if obj.volume.boundary_edges:
             console.print(f"[yellow]note:[/yellow] {object} is not watertight ({obj.volume.boundary_edges} open "
                           f"edges); inside votes disagree for {obj.volume.disagreement:.1%} of its voxels")
@@ -68,7 +77,6 @@ def augment(
             console.print(f"[yellow]note:[/yellow] {note}")
         settings = AugmentSettings(quality=chosen, acquisition=AcquisitionSettings(gbuffer=stored.gbuffer), **overrides)
         wanted = indices(frames) if frames else None
-        source = open_capture(stored.capture, stored.format)
         present, missing = requested_frames(source, wanted)
         if missing:
             console.print(f"[yellow]note:[/yellow] {len(missing)} of the {len(wanted)} frames asked for are not in "
@@ -77,7 +85,8 @@ def augment(
             gloss_frame = bar("fitting the surfaces' gloss", len(spaced_sources(source, GlossSettings().frames)))
             advance = bar(f"augmenting ({method}, {quality})", len(present))
             figures, augmenter = augment_capture(stored, obj, settings, out, wanted, source,
-                                                 on_frame=lambda _: advance(), on_gloss_frame=gloss_frame)
+                                                 on_frame=lambda _: advance(), on_gloss_frame=gloss_frame,
+                                                 placement=placement.to_json(scale))
     except (CaptureError, ReconstructionError, PointCloudError, MeshError, ValueError) as error:
         console.print(f"[red]error:[/red] {error}")
         raise typer.Exit(1) from error
@@ -91,3 +100,7 @@ def augment(
     console.print(augmenter.timer.table(f"augmentation, {method} {quality} (thesis table 7.2)"))
     console.print(f"{figures['frames']} frames, {figures['frame_ms']:.0f} ms a frame ({figures['hz']:.1f} Hz); "
                   f"wrote {out / 'frames'}, {out / 'difference'}, {out / 'augmented.mp4'}, {out / 'timing.json'}")
+
+
+def _xyz(vector) -> str:
+    return ",".join(f"{float(v):.4g}" for v in vector)

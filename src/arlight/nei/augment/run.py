@@ -32,14 +32,16 @@ def requested_frames(capture: Capture, frames: list[int] | None) -> tuple[list[i
 def augment_capture(reconstruction: StoredReconstruction, obj: VirtualObject, settings: AugmentSettings, out: Path,
                     frames: list[int] | None = None, capture: Capture | None = None,
                     on_frame: Callable[[AugmentedFrame], None] | None = None,
-                    on_gloss_frame: Callable[[], None] | None = None) -> tuple[dict, Augmenter]:
+                    on_gloss_frame: Callable[[], None] | None = None,
+                    placement: dict | None = None) -> tuple[dict, Augmenter]:
     """Augment ``frames`` (the capture's frame indices; all by default) of the reconstruction's capture
     (or ``capture``) and write them under ``out`` (see :mod:`arlight.nei.augment.outputs`); the
     timing figures list the indices asked for that the capture does not hold
     (``frames_not_in_capture``). With ``settings.glossy_surfaces`` the real surfaces' gloss is
     first fitted to the capture (``on_gloss_frame`` is called for each frame it reads) and kept
     beside the reconstruction with the clipped lights' gains. Returns the timing figures and the
-    augmenter (its timer and representation)."""
+    augmenter (its timer and representation). ``placement`` (how the object was placed, as
+    :meth:`arlight.nei.augment.placement.Placement.to_json` gives it) goes into the figures too."""
     capture = capture or open_capture(reconstruction.capture, reconstruction.format)
     present, missing = requested_frames(capture, frames)
     chosen = set(present)
@@ -68,6 +70,6 @@ def augment_capture(reconstruction: StoredReconstruction, obj: VirtualObject, se
                    "coat_transmission": settings.coat_transmission and augmenter.gloss is not None,
                    "frame_depth": settings.frame_depth,
                    "mesh_open_edges": obj.volume.boundary_edges, "inside_vote_disagreement": obj.volume.disagreement,
-                   "frames_not_in_capture": missing,
+                   "frames_not_in_capture": missing, "placement": placement,
                    "skipped_frames": [{"index": i, "reason": r} for i, r in capture.skipped]}
     return writer.close(augmenter.timer, description), augmenter
