@@ -3,7 +3,14 @@
 
 from __future__ import annotations
 
-from arlight.eval import bench_dnfi_client, bench_dnfi_net, bench_dnfi_server, bench_nei_capture, bench_nei_render
+from arlight.eval import (
+    bench_dnfi_client,
+    bench_dnfi_net,
+    bench_dnfi_server,
+    bench_nei_capture,
+    bench_nei_real,
+    bench_nei_render,
+)
 
-BENCHES = {"nei-capture": bench_nei_capture, "nei-render": bench_nei_render, "dnfi-server": bench_dnfi_server,
-           "dnfi-client": bench_dnfi_client, "dnfi-net": bench_dnfi_net}
+BENCHES = {"nei-capture": bench_nei_capture, "nei-render": bench_nei_render, "nei-real": bench_nei_real,
+           "dnfi-server": bench_dnfi_server, "dnfi-client": bench_dnfi_client, "dnfi-net": bench_dnfi_net}
