@@ -3,7 +3,9 @@ and ``arlight augment --place auto`` at its native resolution, with ``dit/med``.
 
 Per capture it reports:
 
-- the acquisition's and the augmentation's milliseconds per frame (median and 90th percentile);
+- the acquisition's and the augmentation's milliseconds per frame (median and 90th percentile of
+  the wall time, frame decoding and output writing included), and the augmentation's frame time
+  as thesis table 7.2 sums it (the medians of its steps);
 - the compensation's photometric inconsistency between consecutive overlapping frames, raw and
   compensated (:func:`arlight.eval.compensation_metrics.reprojected_log_ratio`), and their ratio;
 - temporal stability, the flicker a viewer sees first: the frame-to-frame relative change of the
@@ -135,7 +137,7 @@ def run_capture(name: str, folder: Path, out: Path, frames: int) -> tuple[dict, 
         "frames": len(decoded), "resolution": [camera.width, camera.height],
         "capture_ms": _percentiles(reconstruction.frame_ms),
         "augment_ms": _percentiles(frame_ms[1:] or frame_ms),  # the first frame compiles the kernels
-        "augment_steps_ms": figures["steps_ms"],
+        "augment_frame_ms": figures["frame_ms"], "augment_steps_ms": figures["steps_ms"],
         "raw_log_ratio": float(np.nanmean(raw)), "compensated_log_ratio": float(np.nanmean(compensated)),
         "object_flicker": median_or_none(relative_changes(object_means)),
         "shadow_flicker": median_or_none(relative_changes(shadow_means)),
@@ -168,15 +170,16 @@ def run(out: Path, frames: int = 30) -> dict:
 def table(figures: dict) -> Table:
     """Per capture, the headline figures and their targets."""
     t = Table(title="nei-real")
-    for column in ("capture", "frames", "size", "capture ms (p90)", "augment ms (p90)", "compensation / raw",
+    for column in ("capture", "frames", "size", "capture ms (p90)", "augment ms (p90)", "augment steps ms",
+                   "compensation / raw",
                    "object flicker", "shadow flicker", "lowest point above support"):
         t.add_column(column, justify="left" if column == "capture" else "right")
     for name, c in figures["captures"].items():
         flicker = (lambda v: "n/a" if v is None else f"{v:.1%}")
         t.add_row(name, str(c["frames"]), "x".join(map(str, c["resolution"])),
                   f"{c['capture_ms']['median']:.0f} ({c['capture_ms']['p90']:.0f})",
-                  f"{c['augment_ms']['median']:.0f} ({c['augment_ms']['p90']:.0f})",
+                  f"{c['augment_ms']['median']:.0f} ({c['augment_ms']['p90']:.0f})", f"{c['augment_frame_ms']:.0f}",
                   f"{c['compensation_ratio']:.2f}", flicker(c["object_flicker"]), flicker(c["shadow_flicker"]),
                   f"{100 * c['lowest_point_above_support_m']:.1f} cm")
-    t.add_row("target", "", "", "", "<= 250 at 640x480", "<= 0.70", "< 3 %", "", "within 2 cm")
+    t.add_row("target", "", "", "", "", "<= 250 at 640x480", "<= 0.70", "< 3 %", "", "within 2 cm")
     return t

@@ -38,6 +38,7 @@ from arlight.nei.augment.differential_background import DifferentialPlan
 from arlight.nei.augment.glossy_reflection import glossy_difference
 from arlight.nei.augment.material_estimation import estimate_reflectance
 from arlight.nei.augment.quality import PRESETS, Quality
+from arlight.nei.augment.upsampling import lattice_mask, upsampled_change
 from arlight.nei.environment.cone_tracing import VoxelConeTracer
 from arlight.nei.environment.distance_impostor import DistanceImpostor
 from arlight.nei.environment.environment_map import EnvironmentMapQuery
@@ -105,6 +106,9 @@ class AugmentSettings:
     frame_depth: bool = setting(True, "Place the real surfaces at each frame's own dense depth where it has one, "
                                 "or at the point cloud's splatted depth only, as the thesis does.",
                                 flag="--frame-depth/--cloud-depth")
+    background_width: int | None = setting(320, "Pixels across at most that the differential background and the "
+                                           "material estimation are computed on (a lattice, joint-bilaterally "
+                                           "upsampled by depth and normal); None: every pixel.", minimum=16)
 
 
 @dataclass
@@ -227,6 +231,8 @@ class Augmenter:
         s, q = self.settings, self.settings.quality
         compensation, gbuffer, _, _, corrected = self.pipeline.compensate(frame)
         h, w = gbuffer.depth.shape
+        stride = 1 if s.background_width is None else max(1, -(-w // s.background_width))
+        lattice = lattice_mask(h, w, stride)
         pose = frame.world_from_camera
         depth = gbuffer.depth.ravel()
         measured = None if frame.depth is None or not s.frame_depth else nearest_resample(frame.depth, w, h)
@@ -247,7 +253,8 @@ class Augmenter:
                                                         q.self_shadow, seeds["object"], self.object_lights,
                                                         s.object_light_samples))
                 coverage_sum += mask
-            background = np.flatnonzero(~mask & (depth > 0))
+            surfaces = ~mask & (depth > 0)
+            background = np.flatnonzero(surfaces & lattice)
             points, point_normals, point_views = (rows.take(a, background) for a in (positions, normals, towards_eye))
             specular, coat = (np.zeros(len(background)), None) if self.gloss is None else self.gloss.at_and_coat(
                 points, np.einsum("ij,ij->i", point_views, point_normals))
@@ -286,8 +293,11 @@ class Augmenter:
                         points[glossy], point_normals[glossy], point_views[glossy], specular[glossy], self.obj.volume,
                         self.environment, s.gloss_samples, self.gloss.aperture, seeds["gloss"], s.offset,
                         self.object_lights))
-                rows.add(delta_sum, background, change)
-                background_passes[background] += 1
+                if stride == 1:
+                    rows.add(delta_sum, background, change)
+                else:
+                    delta_sum += upsampled_change(change, background, surfaces, gbuffer.depth, normals, stride)
+                background_passes[surfaces] += 1
             rows.put(reflectance, changed, rows.take(rho, affected))
         with t.step("compose"):
             coverage = (coverage_sum / s.progressive).reshape(h, w)
