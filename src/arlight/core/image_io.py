@@ -16,6 +16,8 @@ import numpy as np
 import OpenEXR
 
 LDR_SUFFIXES = {".png", ".jpg", ".jpeg"}
+PNG_LEVEL = 1
+"""zlib compression level of written PNGs (0 none to 9 smallest)."""
 
 
 class ImageError(ValueError):
@@ -121,7 +123,10 @@ def write_image(path: str | Path, image: np.ndarray) -> Path:
             raise ImageError(f"{path}: OpenCV could not write the HDR file")
     elif suffix in LDR_SUFFIXES:
         quantised = np.round(np.clip(image, 0.0, 1.0) * 255.0).astype(np.uint8)
-        iio.imwrite(path, quantised[..., 0] if quantised.shape[2] == 1 else quantised, plugin="pillow")
+        # PNG at zlib level 1: a few times faster to write than Pillow's default 6, for a
+        # slightly larger file (frames are written every frame of a capture or an augmentation)
+        options = {"compress_level": PNG_LEVEL} if suffix == ".png" else {}
+        iio.imwrite(path, quantised[..., 0] if quantised.shape[2] == 1 else quantised, plugin="pillow", **options)
     else:
         raise ImageError(f"{path}: unknown image type {suffix!r} (use .png, .jpg, .exr or .hdr)")
     return path
