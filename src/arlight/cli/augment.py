@@ -27,7 +27,7 @@ from arlight.world.mitsuba_scene import load_scene_mesh
 
 
 @settings_options(AugmentSettings, ("method", "progressive", "light_samples", "object_light_samples",
-                                    "recover_lights", "glossy_surfaces", "frame_depth"))
+                                    "recover_lights", "glossy_surfaces", "frame_depth", "denoise"))
 def augment(
     recon: Path = typer.Argument(..., help="Reconstruction folder written by `arlight capture`."),
     object: str = typer.Option("shared:meshes/bun_zipper_res2.ply", "--object",

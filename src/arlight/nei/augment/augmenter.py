@@ -30,10 +30,12 @@ from arlight.core.colour import linear_to_gamma
 from arlight.core.composition import compose_difference
 from arlight.core.pointcloud_io import PointCloud
 from arlight.core.settings import setting
+from arlight.core.shading_model import bounce_albedo
 from arlight.core.timing import StepTimer
 from arlight.nei.acquisition.compensation import FrameCompensation, apply_transform
 from arlight.nei.acquisition.hash_grid import HashGrid
 from arlight.nei.acquisition.pipeline import AcquisitionPipeline, AcquisitionSettings, nearest_resample
+from arlight.nei.augment.denoising import denoise_object
 from arlight.nei.augment.differential_background import DifferentialPlan
 from arlight.nei.augment.glossy_reflection import glossy_difference
 from arlight.nei.augment.material_estimation import estimate_reflectance
@@ -58,7 +60,7 @@ from arlight.nei.object.virtual_object import VirtualObject
 
 Method = Literal["em", "dit", "vct"]
 METHODS = ("em", "dit", "vct")
-FRAME_STEPS = ("update_ct", "apply_ct", "gbuffer_splat", "push_pull", "render_object", "material_estimation",
+FRAME_STEPS = ("update_ct", "apply_ct", "gbuffer_splat", "push_pull", "render_object", "denoise", "material_estimation",
                "differential_background", "apply_ct_inverse", "compose")
 
 SEED_OFFSETS = {"object": 0, "candidates": 3, "material": 4, "trace": 5, "light_rays": 7, "light_irradiance": 8,
@@ -106,6 +108,8 @@ class AugmentSettings:
     frame_depth: bool = setting(True, "Place the real surfaces at each frame's own dense depth where it has one, "
                                 "or at the point cloud's splatted depth only, as the thesis does.",
                                 flag="--frame-depth/--cloud-depth")
+    denoise: bool = setting(True, "Denoise the object's pixels with Intel Open Image Denoise, guided by its "
+                            "albedo and normals.", flag="--denoise/--no-denoise")
     background_width: int | None = setting(320, "Pixels across at most that the differential background and the "
                                            "material estimation are computed on (a lattice, joint-bilaterally "
                                            "upsampled by depth and normal); None: every pixel.", minimum=16)
@@ -299,9 +303,16 @@ class Augmenter:
                     delta_sum += upsampled_change(change, background, surfaces, gbuffer.depth, normals, stride)
                 background_passes[surfaces] += 1
             rows.put(reflectance, changed, rows.take(rho, affected))
+        coverage = (coverage_sum / s.progressive).reshape(h, w)
+        object_radiance = (object_sum / np.maximum(coverage_sum, 1)[:, None]).reshape(h, w, 3)
+        if s.denoise:
+            with t.step("denoise"):
+                guide_normals = normals.copy()
+                guide_normals[mask] = hits.normal
+                object_radiance = denoise_object(object_radiance, coverage, corrected,
+                                                 np.broadcast_to(bounce_albedo(self.obj.material), (h, w, 3)),
+                                                 guide_normals.reshape(h, w, 3))
         with t.step("compose"):
-            coverage = (coverage_sum / s.progressive).reshape(h, w)
-            object_radiance = (object_sum / np.maximum(coverage_sum, 1)[:, None]).reshape(h, w, 3)
             delta = (delta_sum / np.maximum(background_passes, 1)[:, None]).reshape(h, w, 3)
             augmented_reference = compose_difference(corrected, object_radiance, delta, coverage)
         with t.step("apply_ct_inverse"):

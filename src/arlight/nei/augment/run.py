@@ -66,7 +66,7 @@ def augment_capture(reconstruction: StoredReconstruction, obj: VirtualObject, se
                    "gbuffer": list(settings.acquisition.gbuffer), "object_voxels": list(obj.volume.shape),
                    "clipped_radiance_share": reconstruction.cloud.clipped_share(),
                    "recovered_lights": augmenter.recovery.to_json(),
-                   "surface_gloss": None if augmenter.gloss is None else augmenter.gloss.to_json(),
+                   "surface_gloss": None if augmenter.gloss is None else augmenter.gloss.to_json(), "denoise": settings.denoise,
                    "coat_transmission": settings.coat_transmission and augmenter.gloss is not None,
                    "frame_depth": settings.frame_depth,
                    "mesh_open_edges": obj.volume.boundary_edges, "inside_vote_disagreement": obj.volume.disagreement,
