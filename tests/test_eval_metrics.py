@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from arlight.eval.augmentation_metrics import convergence_errors, difference_errors
 from arlight.eval.bench_nei_render import time_to_error
@@ -109,3 +110,20 @@ def test_mitsubas_curve_takes_more_seeds_where_it_takes_fewer_samples():
         assert len({c[2] for c in timed}) == seeds and {c[0] for c in timed} == {"a", "b"}
         assert np.isclose(point["delta_rel_rmse"], np.mean(point["delta_rel_rmse_per_seed"]))
     assert curve[0]["delta_rel_rmse"] > 1.5 * curve[2]["delta_rel_rmse"]  # 4x the samples, half the noise
+
+
+def test_the_best_gain_floor_is_zero_for_a_pure_exposure_change_and_below_the_raw_ratio():
+    """Two views of one synthetic frame whose second copy is 1.5x brighter in linear terms: the raw
+    inconsistency is log 1.5 everywhere, and one gain removes all of it."""
+    from dataclasses import replace
+
+    from arlight.core.colour import gamma_to_linear, linear_to_gamma
+    from arlight.eval.compensation_metrics import best_gain_log_ratio, reprojected_log_ratio
+    from capture_fixtures import synthetic_frames
+
+    frame = synthetic_frames(1)[0]
+    frame = replace(frame, colour_ldr=np.clip(frame.colour_ldr * 0.5 + 0.2, 0, 1).astype(np.float32))
+    brighter = replace(frame, colour_ldr=linear_to_gamma(gamma_to_linear(frame.colour_ldr) * 1.5).astype(np.float32))
+    raw = reprojected_log_ratio(frame, brighter, np.eye(3), np.eye(3), blur_px=0, stride=1)
+    assert raw == pytest.approx(np.log(1.5), rel=0.02)
+    assert best_gain_log_ratio(frame, brighter, blur_px=0, stride=1) < 0.02 * raw

@@ -7,7 +7,9 @@ Per capture it reports:
   the wall time, frame decoding and output writing included), and the augmentation's frame time
   as thesis table 7.2 sums it (the medians of its steps);
 - the compensation's photometric inconsistency between consecutive overlapping frames, raw and
-  compensated (:func:`arlight.eval.compensation_metrics.reprojected_log_ratio`), and their ratio;
+  compensated (:func:`arlight.eval.compensation_metrics.reprojected_log_ratio`), their ratio, and
+  the floor any global exposure gain could reach on the same pairs
+  (:func:`~arlight.eval.compensation_metrics.best_gain_log_ratio`);
 - temporal stability, the flicker a viewer sees first: the frame-to-frame relative change of the
   object's mean colour and of the shadow's mean darkening (the mean of the difference image's
   darkening over the pixels it darkens by more than :data:`SHADOW_LEVEL` of the frame's mean),
@@ -34,7 +36,7 @@ from arlight.capture.frame import Capture
 from arlight.core.image_io import write_image
 from arlight.core.materials import ObjectMaterial
 from arlight.core.shared_data import shared_data
-from arlight.eval.compensation_metrics import reprojected_log_ratio
+from arlight.eval.compensation_metrics import best_gain_log_ratio, reprojected_log_ratio
 from arlight.eval.machine import machine_info
 from arlight.nei.acquisition.pipeline import AcquisitionSettings
 from arlight.nei.acquisition.reconstruction import reconstruct, write_reconstruction
@@ -96,9 +98,10 @@ def run_capture(name: str, folder: Path, out: Path, frames: int) -> tuple[dict, 
     reconstruction = reconstruct(capture, settings)
     write_reconstruction(reconstruction, recon_dir, capture)
     decoded = list(capture.frames())
-    raw, compensated = [], []
+    raw, compensated, best_gain = [], [], []
     for k in range(1, len(decoded)):
         raw.append(reprojected_log_ratio(decoded[k - 1], decoded[k], np.eye(3), np.eye(3)))
+        best_gain.append(best_gain_log_ratio(decoded[k - 1], decoded[k]))
         compensated.append(reprojected_log_ratio(decoded[k - 1], decoded[k], reconstruction.results[k - 1].compensation.C,
                                                  reconstruction.results[k].compensation.C))
     stored = read_reconstruction(recon_dir)
@@ -139,12 +142,14 @@ def run_capture(name: str, folder: Path, out: Path, frames: int) -> tuple[dict, 
         "augment_ms": _percentiles(frame_ms[1:] or frame_ms),  # the first frame compiles the kernels
         "augment_frame_ms": figures["frame_ms"], "augment_steps_ms": figures["steps_ms"],
         "raw_log_ratio": float(np.nanmean(raw)), "compensated_log_ratio": float(np.nanmean(compensated)),
+        "best_gain_log_ratio": float(np.nanmean(best_gain)),
         "object_flicker": median_or_none(relative_changes(object_means)),
         "shadow_flicker": median_or_none(relative_changes(shadow_means)),
         "placement": placement.to_json(OBJECT_SCALE), "lowest_point_above_support_m": lowest,
         "object_frames": sum(v is not None for v in object_means),
     }
     result["compensation_ratio"] = result["compensated_log_ratio"] / result["raw_log_ratio"]
+    result["best_gain_ratio"] = result["best_gain_log_ratio"] / result["raw_log_ratio"]
     return result, tiles
 
 
@@ -171,7 +176,7 @@ def table(figures: dict) -> Table:
     """Per capture, the headline figures and their targets."""
     t = Table(title="nei-real")
     for column in ("capture", "frames", "size", "capture ms (p90)", "augment ms (p90)", "augment steps ms",
-                   "compensation / raw",
+                   "compensation / raw", "best gain / raw",
                    "object flicker", "shadow flicker", "lowest point above support"):
         t.add_column(column, justify="left" if column == "capture" else "right")
     for name, c in figures["captures"].items():
@@ -179,7 +184,7 @@ def table(figures: dict) -> Table:
         t.add_row(name, str(c["frames"]), "x".join(map(str, c["resolution"])),
                   f"{c['capture_ms']['median']:.0f} ({c['capture_ms']['p90']:.0f})",
                   f"{c['augment_ms']['median']:.0f} ({c['augment_ms']['p90']:.0f})", f"{c['augment_frame_ms']:.0f}",
-                  f"{c['compensation_ratio']:.2f}", flicker(c["object_flicker"]), flicker(c["shadow_flicker"]),
+                  f"{c['compensation_ratio']:.2f}", f"{c['best_gain_ratio']:.2f}", flicker(c["object_flicker"]), flicker(c["shadow_flicker"]),
                   f"{100 * c['lowest_point_above_support_m']:.1f} cm")
-    t.add_row("target", "", "", "", "", "<= 250 at 640x480", "<= 0.70", "< 3 %", "", "within 2 cm")
+    t.add_row("target", "", "", "", "", "<= 250 at 640x480", "<= 0.70", "", "< 3 %", "", "within 2 cm")
     return t

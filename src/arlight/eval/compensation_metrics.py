@@ -23,14 +23,32 @@ def relative_transform_error(estimate: np.ndarray, truth: np.ndarray, colours: n
 
 def reprojected_log_ratio(first: Frame, second: Frame, transform_first: np.ndarray, transform_second: np.ndarray,
                           gamma: float = 2.2, stride: int = 4, blur_px: float = 4.0) -> float:
-    """Mean |log(Y_1 / Y_2)| of luminance over pixels of ``second`` seen in ``first``.
+    """Mean |log(Y_1 / Y_2)| of luminance over pixels of ``second`` seen in ``first`` (see
+    :func:`reprojected_log_differences`); NaN if no pixel overlaps."""
+    differences = reprojected_log_differences(first, second, transform_first, transform_second, gamma, stride, blur_px)
+    return float(np.mean(np.abs(differences))) if len(differences) else float("nan")
+
+
+def best_gain_log_ratio(first: Frame, second: Frame, gamma: float = 2.2, stride: int = 4, blur_px: float = 4.0) -> float:
+    """The floor of :func:`reprojected_log_ratio` for any global exposure compensation of the raw
+    pair: mean |d - median d| of the log differences d, the best one luminance gain between the two
+    frames can do (the median minimises the mean absolute deviation). What is left is what no
+    global gain explains: misregistered colour and depth, view-dependent gloss, vignetting, JPEG."""
+    differences = reprojected_log_differences(first, second, np.eye(3), np.eye(3), gamma, stride, blur_px)
+    return float(np.mean(np.abs(differences - np.median(differences)))) if len(differences) else float("nan")
+
+
+def reprojected_log_differences(first: Frame, second: Frame, transform_first: np.ndarray,
+                                transform_second: np.ndarray, gamma: float = 2.2, stride: int = 4,
+                                blur_px: float = 4.0) -> np.ndarray:
+    """log(Y_1 / Y_2) of luminance at the pixels of ``second`` seen in ``first``: (M,) float.
 
     Each frame's linearised colours are mapped by its transform (identity for raw frames).
     Pixels of ``second`` are lifted with its depth, projected into ``first`` and compared with
     the nearest pixel there; dark or saturated pixels and pixels whose depth disagrees with
     ``first``'s (occlusion) by more than 5 % are left out. Both images are first blurred by a
     Gaussian of ``blur_px`` pixels, so that the few pixels of colour-depth misregistration of a
-    real RGB-D camera weigh less than its exposure and white balance. NaN if no pixel overlaps.
+    real RGB-D camera weigh less than its exposure and white balance. Empty if no pixel overlaps.
     """
     if blur_px > 0:
         first = replace(first, colour_ldr=cv2.GaussianBlur(first.colour_ldr, (0, 0), blur_px))
@@ -51,8 +69,8 @@ def reprojected_log_ratio(first: Frame, second: Frame, transform_first: np.ndarr
     agree = np.abs(depth_first - in_first[inside, 2]) < 0.05 * in_first[inside, 2]
     usable = agree & (c1.min(1) > 0.03) & (c1.max(1) < 0.97) & (c2.min(1) > 0.03) & (c2.max(1) < 0.97)
     if not usable.any():
-        return float("nan")
+        return np.zeros(0)
     y1 = luminance(gamma_to_linear(c1[usable], gamma) @ np.asarray(transform_first, np.float32).T)
     y2 = luminance(gamma_to_linear(c2[usable], gamma) @ np.asarray(transform_second, np.float32).T)
     keep = (y1 > 0) & (y2 > 0)
-    return float(np.mean(np.abs(np.log(y1[keep] / y2[keep]))))
+    return np.log(y1[keep] / y2[keep])
