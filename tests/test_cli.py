@@ -253,3 +253,34 @@ def test_a_capture_without_depth_is_warned_about_and_refused_by_augment(tmp_path
     assert result.exit_code == 0 and "only 0 environment samples (0 of 2 frames had depth)" in result.output
     result = runner.invoke(app, ["augment", str(recon), "--at", "0,0,0", "--out", str(tmp_path / "aug")])
     assert result.exit_code == 1 and "holds no environment samples" in result.output
+
+
+def test_dnfi_extract_skips_and_names_unusable_frames(tmp_path, monkeypatch):
+    """A rig whose frames are corrupt, missing or of the wrong size: each is skipped with its file
+    named, the cameras' last good frames stand, and a time step before every camera has a good
+    frame is left out."""
+    require_scene_data("cornell")
+    monkeypatch.setenv("ARLIGHT_CACHE", str(tmp_path / "cache"))
+    first = tmp_path / "first"
+    assert runner.invoke(app, ["dnfi", "extract", "cornell", "--out", str(first), "--frames", "3", "--resolution", "32",
+                               "--spp", "2", "--atlas", "64", "--vals", "4"]).exit_code == 0
+    rig = next(first.rglob("rig.json")).parent
+    index = json.loads((rig / "rig.json").read_text())
+    frames = [[rig / image for image in frame["images"]] for frame in index["frames"]]
+    frames[1][0].unlink()  # camera 0's frame 0 stands in for it
+    from arlight.core.image_io import write_image
+
+    write_image(frames[2][1], np.zeros((8, 8, 3), np.float32))  # the wrong size: camera 1's frame 0 stands
+    out = tmp_path / "again"
+    result = runner.invoke(app, ["dnfi", "extract", str(rig), "--out", str(out)], env={"COLUMNS": "250"})
+    assert result.exit_code == 0, result.output
+    from arlight.dnfi.server.extraction import read_stream
+
+    assert len(list(read_stream(out / "models.arlm"))) == 3
+    reasons = " ".join(s["reason"] for s in json.loads((out / "timing.json").read_text())["skipped_frames"])
+    assert str(frames[1][0]) in reasons and "8x8" in reasons and "2 frames skipped" in result.output
+    frames[0][1].write_bytes(b"not an exr")  # now camera 1 never has a usable frame before the others fail
+    result = runner.invoke(app, ["dnfi", "extract", str(rig), "--out", str(tmp_path / "third")],
+                           env={"COLUMNS": "250"})
+    assert result.exit_code == 1 and "no time step had a usable frame from every camera" in result.output
+    assert str(frames[0][1]) in result.output and isinstance(result.exception, SystemExit)

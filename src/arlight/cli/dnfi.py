@@ -52,10 +52,13 @@ def extract_command(
         settings = ServerSettings(atlas=atlas, tau=tau, vals=ValSettings(clusters=vals))
         with progress_bar(console, "extracting light models", len(recording.frames)) as advance:
             models, server = extract(recording, out, settings, on_frame=advance)
-    except (SceneError, RecordingError, KeyError) as error:
+    except (SceneError, RecordingError, KeyError, ValueError) as error:
         console.print(f"[red]error:[/red] {error}")
         raise typer.Exit(1) from error
     console.print(server.timer.table("server (thesis table 5.1)"))
+    if recording.skipped:
+        console.print(f"[yellow]note:[/yellow] {len(recording.skipped)} frames skipped; first: {recording.skipped[0][2]} "
+                      f"(all listed in {out / 'timing.json'})")
     console.print(f"{len(models)} light models, {models[-1].count} VALs, {len(models[-1].sh)} SH sets; "
                   f"wrote {out / STREAM}")
 

@@ -56,9 +56,11 @@ def serve(
             start, index = time.perf_counter(), 0
             while duration <= 0 or time.perf_counter() - start < duration:
                 images = recording.images(index % len(recording.frames))
+                index += 1
+                if server_pipeline.missing_cameras(images):
+                    continue  # a camera has not delivered a usable frame yet (logged by the recording)
                 model, _ = await asyncio.to_thread(server_pipeline.update, images, time.time())
                 server.publish(encode(model))
-                index += 1
 
     try:
         uvloop.run(main())

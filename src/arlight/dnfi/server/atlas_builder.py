@@ -168,6 +168,10 @@ class AtlasProjection:
             self._cameras.append((device_arrays.uints(pixel), device_arrays.floats(fraction[:, 0]),
                                   device_arrays.floats(fraction[:, 1]), device_arrays.floats(weight), width))
 
+    def missing(self, images: list[np.ndarray | None]) -> list[int]:
+        """The cameras that have neither a new image in ``images`` nor an earlier one."""
+        return [k for k, image in enumerate(images) if image is None and self._frames[k] is None]
+
     def __call__(self, images: list[np.ndarray | None]):
         """Radiance (mi.Color3f, one lane per seen texel) from one HDR image (H, W, 3) per camera;
         a camera whose image is None (no new frame) keeps its last one. Only new frames are

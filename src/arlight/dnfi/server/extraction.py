@@ -21,20 +21,34 @@ STREAM = "models.arlm"
 
 def extract(recording: RigRecording, out: Path, settings: ServerSettings = ServerSettings(),
             on_frame: Callable[[], None] | None = None) -> tuple[list[LightModel], LightServer]:
-    """One LightModel per time step of the recording, appended to ``out/models.arlm`` as it is made."""
+    """One LightModel per time step of the recording, appended to ``out/models.arlm`` as it is made.
+    A camera's unusable frame (``recording.skipped`` names it) lets its last frame stand; a time
+    step before every camera has delivered a usable frame is skipped (and counted there)."""
     out.mkdir(parents=True, exist_ok=True)
     server = LightServer.for_recording(recording, settings)
     models = []
     with open(out / STREAM, "wb") as stream:
         for index in range(len(recording.frames)):
-            model, _ = server.update(recording.images(index), timestamp=float(index))
+            images = recording.images(index)
+            missing = server.missing_cameras(images)
+            if missing:
+                recording.skipped.append((index, missing[0], f"time step {index} left out: camera(s) "
+                                          f"{', '.join(map(str, missing))} have no usable frame yet"))
+                if on_frame is not None:
+                    on_frame()
+                continue
+            model, _ = server.update(images, timestamp=float(index))
             message = encode(model)
             stream.write(struct.pack("<I", len(message)) + message)
             stream.flush()
             models.append(model)
             if on_frame is not None:
                 on_frame()
-    (out / "timing.json").write_text(json.dumps({"steps_ms": server.timer.medians_ms()}, indent=1))
+    if not models:
+        raise ValueError(f"{recording.root}: no time step had a usable frame from every camera "
+                         f"({len(recording.skipped)} frames skipped; first: {recording.skipped[0][2]})")
+    (out / "timing.json").write_text(json.dumps({"steps_ms": server.timer.medians_ms(), "skipped_frames": [
+        {"time_step": i, "camera": k, "reason": reason} for i, k, reason in recording.skipped]}, indent=1))
     return models, server
 
 

@@ -136,6 +136,11 @@ class LightServer:
         return mi.Color3f(*[dr.select(changed, radiance[c], old[c] + s.smoothing * (radiance[c] - old[c]))
                             for c in range(3)])
 
+    def missing_cameras(self, images: list[np.ndarray | None]) -> list[int]:
+        """The cameras :meth:`update` would have no frame of (no new one and none before): an
+        update needs every camera to have delivered once."""
+        return self.projection.missing(images)
+
     def update(self, images: list[np.ndarray], timestamp: float = 0.0) -> tuple[LightModel, AtlasFrame]:
         """One server update (thesis table 5.1): frames into the radiance atlas, the split at tau,
         VALs from the direct part, SH of the indirect part at each object.

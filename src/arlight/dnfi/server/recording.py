@@ -4,16 +4,18 @@ as ``arlight simulate --device fisheye`` writes it or a real calibrated rig woul
 from __future__ import annotations
 
 import json
+import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from arlight.core.cameras import Camera, EquidistantFisheyeCamera, PinholeCamera, ScaramuzzaCamera
-from arlight.core.image_io import read_image
+from arlight.core.image_io import ImageError, read_image
 from arlight.core.mesh import TriangleMesh, load_mesh
 from arlight.dnfi.server.calibration import Calibration, CalibrationError
 
+log = logging.getLogger(__name__)
 MODELS = {"EquidistantFisheyeCamera": EquidistantFisheyeCamera, "ScaramuzzaCamera": ScaramuzzaCamera,
           "PinholeCamera": PinholeCamera}
 
@@ -43,13 +45,30 @@ class RigRecording:
     frames: list[list[Path]]
     objects: list[VirtualObject] = field(default_factory=list)
     colour_matrices: list[np.ndarray | None] = field(default_factory=list)
+    skipped: list[tuple[int, int, str]] = field(default_factory=list)
+    """(time step, camera, reason) of every frame that could not be used."""
 
-    def images(self, index: int) -> list[np.ndarray]:
+    def images(self, index: int) -> list[np.ndarray | None]:
         """The HDR frames (H, W, 3) of time step ``index``, one per camera, in linear sRGB: a
-        camera with a calibration has its colour matrix applied."""
-        images = []
+        camera with a calibration has its colour matrix applied. A frame that is missing, cannot
+        be decoded or does not have its camera's size is None (skipped, counted in
+        :attr:`skipped` with the file named, and logged)."""
+        images: list[np.ndarray | None] = []
         for k, path in enumerate(self.frames[index]):
-            image = read_image(path)[..., :3]
+            camera = self.cameras[k][0]
+            try:
+                image = read_image(path)
+                if image.ndim != 3 or image.shape[2] < 3:
+                    raise ImageError(f"{path}: expected a colour image, got shape {image.shape}")
+                if image.shape[:2] != (camera.height, camera.width):
+                    raise ImageError(f"{path}: image is {image.shape[1]}x{image.shape[0]}, camera {k}'s intrinsics "
+                                     f"are for {camera.width}x{camera.height}")
+            except ImageError as error:
+                self.skipped.append((index, k, str(error)))
+                log.warning("skipping a frame: %s", error)
+                images.append(None)
+                continue
+            image = image[..., :3]
             matrix = self.colour_matrices[k] if k < len(self.colour_matrices) else None
             images.append(image if matrix is None else (image @ matrix.T.astype(np.float32)))
         return images
