@@ -185,3 +185,49 @@ def test_nerfstudio_depth_at_another_resolution_is_resampled(tmp_path):
                                                           "w": 32, "h": 24, "frames": frames}))
     for i, frame in enumerate(open_capture(tmp_path).frames()):
         assert frame.depth.shape == (24, 32) and np.allclose(frame.depth, 1.25 + i)
+
+
+def test_broken_exports_are_clear_errors_naming_the_file(tmp_path):
+    """Each reader's index faults end in a CaptureError naming the file; a frame whose confidence
+    map does not match its depth map is skipped and counted."""
+    from arlight.capture.frame import CaptureError
+
+    stray = tmp_path / "stray"
+    (stray / "depth").mkdir(parents=True)
+    write_mp4(stray / "rgb.mp4", [np.full((48, 64, 3), 0.5)] * 2)
+    (stray / "odometry.csv").write_text("t, f\n0, 0\n")
+    with pytest.raises(CaptureError, match="camera_matrix.csv"):
+        open_capture(stray)
+    np.savetxt(stray / "camera_matrix.csv", np.eye(3), delimiter=",")
+    with pytest.raises(CaptureError, match="odometry.csv: expected the header"):
+        open_capture(stray)
+
+    record3d = tmp_path / "r3d"
+    (record3d / "rgb").mkdir(parents=True)
+    (record3d / "metadata.json").write_text(json.dumps({"w": 4, "h": 4, "poses": []}))
+    with pytest.raises(CaptureError, match=r"metadata.json.*'K'"):
+        open_capture(record3d)
+
+    scannet = tmp_path / "scannet"
+    for name in ("color", "pose", "intrinsic"):
+        (scannet / name).mkdir(parents=True)
+    write_image(scannet / "color" / "0.jpg", np.zeros((8, 8, 3)))
+    with pytest.raises(CaptureError, match="intrinsic_color.txt"):
+        open_capture(scannet)
+
+
+def test_a_confidence_map_of_another_size_skips_the_frame(tmp_path):
+    root = tmp_path / "stray"
+    (root / "depth").mkdir(parents=True)
+    (root / "confidence").mkdir()
+    write_mp4(root / "rgb.mp4", [np.full((48, 64, 3), c) for c in (0.3, 0.6)])
+    np.savetxt(root / "camera_matrix.csv", [[60.0, 0, 31.5], [0, 60.0, 23.5], [0, 0, 1]], delimiter=",")
+    rows = ["timestamp, frame, x, y, z, qx, qy, qz, qw"] + [f"{k * 0.1}, {k}, 0, 0, 0, 0, 0, 0, 1" for k in range(2)]
+    (root / "odometry.csv").write_text("\n".join(rows) + "\n")
+    for k in range(2):
+        write_raw(root / "depth" / f"{k:06d}.png", np.full((12, 16), 1000, np.uint16))
+        write_raw(root / "confidence" / f"{k:06d}.png", np.full((12, 16) if k == 0 else (6, 8), 2, np.uint8))
+    capture = open_capture(root)
+    frames = list(capture.frames())
+    assert [f.index for f in frames] == [0] and len(capture.skipped) == 1
+    assert "000001.png: confidence map is 8x6, its depth map 16x12" in capture.skipped[0][1]
