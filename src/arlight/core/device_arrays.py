@@ -79,7 +79,6 @@ def host(value, dtype=np.float64) -> np.ndarray:
     Evaluated first and read component by component: converting a 3-vector whole fuses a scatter
     into one packed buffer (offsets N and 2N compiled in as literals) into the kernel that
     computes it, which made that kernel different for every lane count."""
-
     dr.eval(value)
     if dr.depth_v(value) == 1:
         return np.asarray(value, dtype)
@@ -92,7 +91,6 @@ def block_means(value, block: int) -> np.ndarray:
     back; NumPy's mean over the middle axis of an (N, block, 3) array was the slowest step of the
     NEI material estimation. All components are evaluated together first (read one by one, a ray
     query behind them would run once per component)."""
-
     dr.eval(value)
     if dr.depth_v(value) == 1:
         return np.asarray(dr.block_sum(value, block), np.float64) / block
@@ -101,7 +99,6 @@ def block_means(value, block: int) -> np.ndarray:
 
 def take(value, index):
     """Lanes ``index`` (mi.UInt32) of a device array: Float, or a 3-vector type gathered per component."""
-
     if dr.depth_v(value) == 1:
         return dr.gather(type(value), value, index)
     return type(value)(*[dr.gather(type(component), component, index) for component in value])

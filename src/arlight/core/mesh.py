@@ -104,7 +104,6 @@ class TriangleMesh:
 
     def to_mitsuba(self, name: str = "mesh", bsdf=None):
         """A ``mitsuba.Mesh`` of the active variant (see :mod:`arlight.core.backend`)."""
-
         props = mi.Properties()
         if bsdf is not None:
             props["bsdf"] = bsdf

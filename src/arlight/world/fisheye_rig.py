@@ -55,7 +55,6 @@ def rig_poses(scene: Scene, count: int = 4, inset: float = 0.12) -> np.ndarray:
 def coverage(renderer: RealityRenderer, cameras: list, poses: np.ndarray, points: np.ndarray,
              normals: np.ndarray) -> np.ndarray:
     """Which surface points (N, 3) with normals (N, 3) at least one camera sees: (N,) bool."""
-
     scene = renderer.mitsuba_scene("real")
     seen = np.zeros(len(points), bool)
     for camera, pose in zip(cameras, poses):

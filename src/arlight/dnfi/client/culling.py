@@ -198,7 +198,6 @@ def tll_ranges(grid: TileGrid, camera: PinholeCamera, world_from_camera: np.ndar
 @functools.cache
 def _frozen_ranges():
     """:func:`_ranges`, frozen (``dr.freeze``, made on first use): traced once, not per frame."""
-
     return freeze(_ranges)
 
 

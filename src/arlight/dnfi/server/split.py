@@ -53,8 +53,6 @@ def device_thresholds(intensity, tau: float) -> np.ndarray:
     """:func:`intensity_threshold` of each channel of a device colour (mi.Color3f, one lane per
     texel): (3,) float. The three histograms are one scatter each (exact sums: the same in any
     order); only they come back."""
-
-
     histograms = np.stack([device_arrays.exact_sums((intensity[c],), dr.reinterpret_array(mi.UInt32, intensity[c])
                                                     >> SHIFT, intensity[c] > 0, BINS)[:, 0] for c in range(3)])
     return np.array([threshold_from_histogram(histograms[c], tau) for c in range(3)])

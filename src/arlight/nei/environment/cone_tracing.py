@@ -59,7 +59,6 @@ class VoxelConeTracer:
         (a plane cannot see itself). Without the lift, cones from a table towards an object on it
         composite so much of the table that the dark table stands for what the object hides, and
         the shadow comes out too weak."""
-
         lifted = origins + normals * (self.lift_voxels * float(self.volume.voxel))
         _, transmittance, behind = self._march(lifted, directions, solid_angle, dr.norm(at - lifted))
         return transmittance, behind

@@ -136,7 +136,6 @@ class DistanceImpostor:
 
     def level_for(self, solid_angle):
         """Continuous mip level (mi.Float) whose texels cover ``solid_angle`` steradians."""
-
         texel = 4.0 * np.pi / (6.0 * self.resolution**2)
         return dr.clip(0.5 * dr.log2(dr.maximum(solid_angle / texel, 1.0)), 0.0, float(len(self.radiance) - 1))
 

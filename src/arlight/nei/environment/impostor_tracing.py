@@ -41,7 +41,6 @@ class ImpostorTracer:
 
     def _offset(self, relative, directions, t):
         """f(t) (mi.Float) and the point r(t) - c (mi.Vector3f)."""
-
         point = relative + directions * t
         return dr.norm(point) - self.impostor.distance_towards(point), point
 

@@ -44,13 +44,11 @@ class EnvironmentQuery(Protocol):
 def cone_solid_angle(pdf, count: int):
     """Solid angle a sample stands for when ``count`` samples are drawn with density ``pdf``
     (1/sr): 1 / (count pdf) (Colbert and Krivanek 2007's filtered importance sampling)."""
-
     return dr.rcp(dr.maximum(pdf * float(count), 1e-6))
 
 
 def cone_diameter(solid_angle, distance):
     """Diameter at ``distance`` metres of a cone of ``solid_angle`` steradians (mi.Float each)."""
-
     cos_half = dr.clip(1.0 - solid_angle / (2.0 * dr.pi), -1.0, 1.0)
     tan_half = dr.safe_sqrt(1.0 - cos_half * cos_half) / dr.maximum(cos_half, 1e-3)
     return 2.0 * distance * tan_half

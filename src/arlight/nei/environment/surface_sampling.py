@@ -37,6 +37,5 @@ def below_horizon(normals, directions, solid_angle, horizon: float):
     """Cone solid angles (mi.Float) narrowed so that each cone's half-angle is at most
     ``horizon`` times its axis's elevation above the tangent plane of unit ``normals``
     (see :func:`surface_cone`)."""
-
     elevation = dr.asin(dr.clip(dr.dot(normals, directions), 0.0, 1.0))
     return dr.minimum(solid_angle, 2.0 * dr.pi * (1.0 - dr.cos(horizon * elevation)))

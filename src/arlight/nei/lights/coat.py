@@ -32,7 +32,6 @@ def coat_transmission(coat, cosine):
     roughplastic, of which the office's table top is made, do); a surface reflecting k_s F into
     its gloss keeps the rest for its diffuse layer, so its coat is k_s / F0 at most 1
     (:meth:`arlight.nei.lights.surface_gloss.SurfaceGloss.at_and_coat`)."""
-
     fresnel = DIELECTRIC_F0 + (1.0 - DIELECTRIC_F0) * dr.power(1.0 - dr.clip(cosine, 0.0, 1.0), 5)
     return 1.0 - coat * fresnel
 

@@ -152,7 +152,6 @@ class DeviceLights:
 
     def towards(self, origins, j):
         """Unit directions (mi.Vector3f) and distances (mi.Float, metres) from ``origins`` to lights ``j``."""
-
         to_light = dr.gather(mi.Point3f, self.positions, j) - origins
         distance = dr.norm(to_light)
         return to_light / distance, distance

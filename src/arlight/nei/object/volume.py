@@ -154,7 +154,6 @@ class ObjectVolume:
 
     def box_interval(self, origins, directions):
         """Slab test of world rays against the volume: (t_enter, t_exit, hit) as mi.Float, mi.Float, mi.Bool."""
-
         o, d = self._to_voxels(origins, directions)
         t_enter, t_exit = 0.0, np.inf
         for axis in range(3):
