@@ -39,10 +39,13 @@ def _camera_matrix(path: Path, video: Path) -> PinholeCamera:
         raise CaptureError(f"{path}: cannot read a 3x3 camera matrix ({error})") from error
     if k.shape != (3, 3) or not np.all(np.isfinite(k)):
         raise CaptureError(f"{path}: expected a finite 3x3 matrix, got shape {k.shape}")
+    frames = VideoFrames(video)
     try:
-        first = VideoFrames(video).frame(0)
+        first = frames.frame(0)
     except ValueError as error:
         raise CaptureError(str(error)) from error
+    finally:
+        frames.close()
     return PinholeCamera(first.shape[1], first.shape[0], k[0, 0], k[1, 1], k[0, 2], k[1, 2])
 
 

@@ -4,10 +4,10 @@ parameters, as both frameworks use them (NEI's object shading, the DNFI client's
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, get_args
 
 MaterialKind = Literal["lambert", "phong", "metal", "glass"]
-MATERIAL_KINDS = ("lambert", "phong", "metal", "glass")
+MATERIAL_KINDS: tuple[str, ...] = get_args(MaterialKind)
 
 
 @dataclass(frozen=True)

@@ -104,13 +104,12 @@ class DeviceBRDF:
                    mi.Color3f(*r[6:9]), mi.Color3f(*r[9:12]))
 
     @classmethod
-    def gathered(cls, table, index, diffuse=None) -> "DeviceBRDF":
+    def gathered(cls, table, index) -> "DeviceBRDF":
         """Each lane's BRDF from the flat :func:`material_table` ``table`` (mi.Float) at row
-        ``index`` (mi.UInt32 or mi.Int32); ``diffuse`` (mi.Color3f) replaces the table's albedo
-        where given (a G-buffer's reflectance)."""
+        ``index`` (mi.UInt32 or mi.Int32)."""
         m = [dr.gather(mi.Float, table, index * TABLE_COLUMNS + c) for c in range(TABLE_COLUMNS)]
-        albedo = mi.Color3f(m[1], m[2], m[3]) if diffuse is None else diffuse
-        return cls(mi.UInt32(m[0]), albedo, m[4], m[5], mi.Color3f(m[6], m[7], m[8]), mi.Color3f(m[9], m[10], m[11]))
+        return cls(mi.UInt32(m[0]), mi.Color3f(m[1], m[2], m[3]), m[4], m[5], mi.Color3f(m[6], m[7], m[8]),
+                   mi.Color3f(m[9], m[10], m[11]))
 
     def _value(self, cos_h, cos_ih):
         """f from the half vector's cosines to the normal and to wi (mi.Color3f)."""

@@ -99,8 +99,9 @@ def mitsuba_equal_time(renderer: RealityRenderer, camera, poses: dict, truths: d
     each spp: the first render of a new sample count compiles another kernel) and the
     difference image's errors, as for our entries: means over the frames and seeds, at least
     ``repeats`` and at least ``samples`` / spp of them. Few samples leave a heavy-tailed error,
-    so few seeds would move the figure from run to run. The seeds alone do not fix the figure: Mitsuba's loader gives the scene's shapes in another
-    order from run to run (see tests/test_nei_clipped_lights.py), even with ``parallel=False``."""
+    so few seeds would move the figure from run to run. The seeds alone do not fix the figure:
+    Mitsuba's loader gives the scene's shapes in another order from run to run (see
+    tests/test_nei_clipped_lights.py), even with ``parallel=False``."""
     first = next(iter(truths))
     curve = []
     for spp in MITSUBA_SPP:

@@ -46,7 +46,8 @@ class RigRecording:
     objects: list[VirtualObject] = field(default_factory=list)
     colour_matrices: list[np.ndarray | None] = field(default_factory=list)
     skipped: list[tuple[int, int, str]] = field(default_factory=list)
-    """(time step, camera, reason) of every frame that could not be used."""
+    """(time step, camera, reason) of every frame that could not be used, each once (``serve``
+    reads the recording over and over)."""
 
     def images(self, index: int) -> list[np.ndarray | None]:
         """The HDR frames (H, W, 3) of time step ``index``, one per camera, in linear sRGB: a
@@ -64,8 +65,9 @@ class RigRecording:
                     raise ImageError(f"{path}: image is {image.shape[1]}x{image.shape[0]}, camera {k}'s intrinsics "
                                      f"are for {camera.width}x{camera.height}")
             except ImageError as error:
-                self.skipped.append((index, k, str(error)))
-                log.warning("skipping a frame: %s", error)
+                if not any(step == index and camera_index == k for step, camera_index, _ in self.skipped):
+                    self.skipped.append((index, k, str(error)))
+                    log.warning("skipping a frame: %s", error)
                 images.append(None)
                 continue
             image = image[..., :3]

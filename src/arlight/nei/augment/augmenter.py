@@ -30,7 +30,6 @@ from arlight.core.colour import linear_to_gamma
 from arlight.core.composition import compose_difference
 from arlight.core.pointcloud_io import PointCloud
 from arlight.core.settings import setting
-from arlight.core.shading_model import bounce_albedo
 from arlight.core.timing import StepTimer
 from arlight.nei.acquisition.compensation import FrameCompensation, apply_transform
 from arlight.nei.acquisition.hash_grid import HashGrid
@@ -310,7 +309,7 @@ class Augmenter:
                 guide_normals = normals.copy()
                 guide_normals[mask] = hits.normal
                 object_radiance = denoise_object(object_radiance, coverage, corrected,
-                                                 np.broadcast_to(bounce_albedo(self.obj.material), (h, w, 3)),
+                                                 np.broadcast_to(self.obj.albedo, (h, w, 3)),
                                                  guide_normals.reshape(h, w, 3))
         with t.step("compose"):
             delta = (delta_sum / np.maximum(background_passes, 1)[:, None]).reshape(h, w, 3)

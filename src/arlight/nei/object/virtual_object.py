@@ -60,9 +60,10 @@ class VirtualObject:
                  material: ObjectMaterial = ObjectMaterial(), volume_resolution=(32, 32, 32),
                  up=(0.0, 1.0, 0.0)) -> None:
         self.material = material
+        self.albedo = bounce_albedo(material)  # (3,) its colour as a diffuse stand-in (secondary bounces, guides)
         self.world_from_object = mesh.placement(position, scale, rotate_y_deg, up)
         self.world_mesh = mesh.transformed(self.world_from_object)
-        self.volume = ObjectVolume.build(mesh, self.world_from_object, volume_resolution, bounce_albedo(material))
+        self.volume = ObjectVolume.build(mesh, self.world_from_object, volume_resolution, self.albedo)
         self._scene = mi.load_dict({"type": "scene", "object": self.world_mesh.to_mitsuba("object")})
 
     @property
