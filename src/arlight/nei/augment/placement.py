@@ -22,7 +22,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import ndimage
-from scipy.spatial import cKDTree
 
 from arlight.capture.frame import Capture
 from arlight.core.cameras import PinholeCamera
@@ -155,9 +154,10 @@ def surface_at_pixel(cloud: PointCloud, camera: PinholeCamera, world_from_camera
 def _plane_normal(cloud: PointCloud, point: np.ndarray, facing: np.ndarray) -> np.ndarray:
     """The unit normal of the plane through the samples within PLANE_RADIUS of ``point``, turned
     to ``facing``'s side."""
-    index = cKDTree(cloud.positions).query_ball_point(point, PLANE_RADIUS)
+    # one query: a distance test over the cloud costs less than building a k-d tree for it
+    index = np.flatnonzero(np.linalg.norm(cloud.positions - point, axis=1) <= PLANE_RADIUS)
     if len(index) < 3:
-        normal = np.asarray(cloud.normals[index].mean(axis=0) if index else facing, np.float64)
+        normal = np.asarray(cloud.normals[index].mean(axis=0) if len(index) else facing, np.float64)
     else:
         neighbours = cloud.positions[index].astype(np.float64)
         _, _, vt = np.linalg.svd(neighbours - neighbours.mean(axis=0), full_matrices=False)
@@ -238,6 +238,14 @@ def choose_placement(cloud: PointCloud, capture: Capture, at: tuple[float, float
     """
     if (at is None) == (place is None):
         raise PlacementError("give the object's place with exactly one of --at X,Y,Z and --place auto|FRAME:U,V")
+    if place is not None and place != "auto":  # the surface's own normal is up: gravity is not needed
+        frame, pixel = parse_place(place)
+        sources = {s.index: s for s in capture.sources}
+        if frame not in sources:
+            raise PlacementError(f"--place {place}: the capture has no frame {frame}")
+        source = sources[frame]
+        point, normal = surface_at_pixel(cloud, source.camera, source.load_pose(), pixel)
+        return Placement(point, normal, place)
     if up is not None:
         gravity = np.asarray(up, np.float64)
     elif capture.up is not None:
@@ -247,16 +255,8 @@ def choose_placement(cloud: PointCloud, capture: Capture, at: tuple[float, float
     gravity = gravity / np.linalg.norm(gravity)
     if at is not None:
         return Placement(np.asarray(at, np.float64), gravity, "at")
-    if place == "auto":
-        source = capture.sources[0]
-        return Placement(largest_support(cloud, source.camera, source.load_pose(), gravity), gravity, "auto")
-    frame, pixel = parse_place(place)
-    sources = {s.index: s for s in capture.sources}
-    if frame not in sources:
-        raise PlacementError(f"--place {place}: the capture has no frame {frame}")
-    source = sources[frame]
-    point, normal = surface_at_pixel(cloud, source.camera, source.load_pose(), pixel)
-    return Placement(point, normal, place)
+    source = capture.sources[0]
+    return Placement(largest_support(cloud, source.camera, source.load_pose(), gravity), gravity, "auto")
 
 
 def parse_place(text: str) -> tuple[int, tuple[float, float]]:
