@@ -3,10 +3,9 @@ interrupt.
 
 A frozen function records the kernels of its first call and replays them on later calls. If the
 cyclic collector runs while a call is being recorded, it can free Dr.Jit variables that belong
-to some other, earlier computation. That happened once in the test suite: the process aborted
-inside the DNFI client's light pass with the collector on the stack. So these calls pause the
-collector and re-enable it after the call (reference counting still frees everything that is
-not in a cycle), and everything else behaves as ``dr.freeze``.
+to some other, earlier computation, inside the recording, which Dr.Jit answers by aborting the
+process. So these calls pause the collector and re-enable it after the call (reference counting
+still frees everything that is not in a cycle), and everything else behaves as ``dr.freeze``.
 """
 
 from __future__ import annotations
